@@ -38,6 +38,11 @@ class Arm(Lifecycle, ABC):
     def enabled(self) -> bool:
         return self._enabled
 
+    def identity(self) -> dict[str, str]:
+        """What names this very arm (port or bus, ids, models, serials): a calibration made
+        with one arm is refused on another. Backends that can read more, say more."""
+        return {"arm": self.device_name}
+
     # --- template for backends -------------------------------------------------------
     @abstractmethod
     def _read_positions(self) -> tuple[np.ndarray, dict[str, float]]:

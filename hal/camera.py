@@ -29,6 +29,10 @@ class Camera(Lifecycle, ABC):
         """The newest frame already captured, if the backend keeps one (reader threads do)."""
         return None
 
+    def identity(self) -> dict[str, str]:
+        """What names this very camera (a stable path, a serial number), for calibrations."""
+        return {"camera": self.device_name}
+
     def settings(self) -> dict[str, object]:
         """What the device really set (exposure, white balance...), read back."""
         return {}

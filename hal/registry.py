@@ -56,6 +56,10 @@ class Robot:
     resumable: Resumable | None = None
     extras: dict[str, Any] = field(default_factory=dict)
 
+    def identity(self) -> dict[str, str]:
+        """The devices this robot is made of, as a calibration file records them."""
+        return {"backend": self.name, **self.arm.identity(), **self.camera.identity()}
+
     def close(self) -> None:
         for device in (self.arm, self.camera):
             try:

@@ -64,6 +64,9 @@ class SafeArm:
     def joint_names(self) -> tuple[str, ...]:
         return self.arm.joint_names
 
+    def identity(self) -> dict[str, str]:
+        return self.arm.identity()
+
     @property
     def spec(self):  # noqa: ANN201 - ArmSpec, kept loose to mirror Arm
         return self.arm.spec
