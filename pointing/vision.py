@@ -5,18 +5,10 @@ one HSV conversion, one mask per colour, a small morphological opening, and the 
 connected region of each mask. A constant-velocity Kalman filter per blob smooths the
 positions and gates jumps. `check_cover` is the paper's Coverable Checking Module.
 
-Pixel coordinates are (u, v) = (column, row) with sub-pixel centroids; a pixel's centre is
-at integer coordinates, as in OpenCV.
-
-Hue, exactly: the frame is converted with `COLOR_BGR2HSV_FULL`, whose 8-bit hue H runs
-0..255 over the whole circle, one unit = 360/256 = 1.40625 deg, H = round(h * 256/360)
-mod 256 (OpenCV's fixed-point arithmetic is off by one unit for about 2 % of colours). A
-pixel is selected when its quantised hue H * 360/256 deg lies in the closed range
-[lower, upper]; when lower > upper the range wraps through red, i.e. hue >= lower or
-hue <= upper. 0 and 360 deg are the same hue, so [300, 360] selects H = 0 too. Saturation
-and value are 8-bit S, V (0..255); a pixel passes when S/255 >= saturation_min and
-V/255 >= value_min. Grey pixels have H = 0 (red) and S = 0, so a red range with
-saturation_min = 0 selects every grey pixel: keep saturation_min above zero.
+The colour primitives (what a `ColourRange` selects, the opening, the connected regions as
+`Blob`s, and the exact meaning of hue, saturation and value) live in `hal.colour`, shared with
+the calibration so that a range is judged there exactly as the run segments with it; they are
+re-exported here.
 """
 
 from __future__ import annotations
@@ -26,54 +18,36 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal
 
-import cv2
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
-Point = tuple[float, float]
-HUE_UNITS = 256  # COLOR_BGR2HSV_FULL: the 8-bit hue spans the whole circle
-DEG_PER_HUE_UNIT = 360.0 / HUE_UNITS
+from hal.colour import (
+    DEG_PER_HUE_UNIT,
+    HUE_UNITS,
+    Blob,
+    ColourMask,
+    ColourRange,
+    Opening,
+    Point,
+    check_image,
+    check_kernel_px,
+    check_min_area_px,
+    finite_in,
+    hue_lut,
+    largest_region,
+    to_hsv,
+)
+
+# The colour primitives are re-exported: callers keep importing them from here.
+__all__ = [
+    "DEG_PER_HUE_UNIT", "HUE_UNITS", "Blob", "BlobTrack", "ColourRange", "CoverResult", "Detections",
+    "Estimate", "Masks", "Percept", "Point", "Segmenter", "Vision", "VisionParams", "capture_radius",
+    "captured", "check_cover", "check_image", "coverable", "detect", "distance_px", "hue_lut",
+]
 
 
 # --- parameters ------------------------------------------------------------------------------
-
-
-def _finite_in(name: str, value: float, low: float, high: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high):
-        raise ValueError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}")
-
-
-@dataclass(frozen=True)
-class ColourRange:
-    """A colour class: hue range in degrees (lower > upper wraps through red), S and V minimums 0-1."""
-
-    hue_deg: tuple[float, float]
-    saturation_min: float
-    value_min: float
-
-    def __post_init__(self) -> None:
-        if len(self.hue_deg) != 2:
-            raise ValueError(f"hue_deg must be (lower, upper), got {self.hue_deg!r}")
-        object.__setattr__(self, "hue_deg", (float(self.hue_deg[0]), float(self.hue_deg[1])))
-        for end in self.hue_deg:
-            _finite_in("hue_deg", end, 0.0, 360.0)
-        if self.hue_deg[0] == self.hue_deg[1]:
-            raise ValueError(f"hue range is empty: [{self.hue_deg[0]:g}, {self.hue_deg[1]:g}] deg")
-        _finite_in("saturation_min", self.saturation_min, 0.0, 1.0)
-        _finite_in("value_min", self.value_min, 0.0, 1.0)
-
-    @property
-    def wraps(self) -> bool:
-        return self.hue_deg[0] > self.hue_deg[1]
-
-    def contains_hue(self, hue_deg: float) -> bool:
-        lower, upper = self.hue_deg
-        # 0 and 360 are one hue: test both names of it.
-        names = (hue_deg, hue_deg + 360.0) if hue_deg == 0.0 else (hue_deg,)
-        if self.wraps:
-            return any(h >= lower or h <= upper for h in names)
-        return any(lower <= h <= upper for h in names)
 
 
 @dataclass(frozen=True)
@@ -99,35 +73,18 @@ class VisionParams:
         for name in ("hand", "object"):
             if not isinstance(getattr(self, name), ColourRange):
                 raise ValueError(f"{name} must be a ColourRange, got {type(getattr(self, name)).__name__}")
-        if not isinstance(self.min_area_px, int) or self.min_area_px < 1:
-            raise ValueError(f"min_area_px must be an integer >= 1, got {self.min_area_px!r}")
-        # An even kernel has no centre pixel, so the opening would shift every centroid.
-        if not isinstance(self.kernel_px, int) or self.kernel_px < 1 or self.kernel_px % 2 == 0:
-            raise ValueError(f"kernel_px must be an odd integer >= 1, got {self.kernel_px!r}")
+        check_min_area_px(self.min_area_px)
+        check_kernel_px(self.kernel_px)
         if not isinstance(self.coast_frames, int) or self.coast_frames < 0:
             raise ValueError(f"coast_frames must be an integer >= 0, got {self.coast_frames!r}")
         for name in ("cover_threshold_px", "gate_px", "process_noise_px", "measurement_noise_px"):
             value = getattr(self, name)
-            _finite_in(name, value, 0.0, math.inf)
+            finite_in(name, value, 0.0, math.inf)
             if value <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
 
 
 # --- results ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Blob:
-    """One connected region: centroid (u, v) in px, area in px, bounding box (x, y, w, h)."""
-
-    centre: Point
-    area_px: int
-    bbox: tuple[int, int, int, int]
-
-    @property
-    def radius_px(self) -> float:
-        """Radius of the disc with this area: the blob's size, whatever its shape."""
-        return math.sqrt(self.area_px / math.pi)
 
 
 @dataclass(frozen=True)
@@ -156,87 +113,24 @@ class Detections:
 # --- segmentation ----------------------------------------------------------------------------
 
 
-def check_image(image: object) -> np.ndarray:
-    """The image as a C-contiguous HxWx3 uint8 array, or ValueError saying what is wrong."""
-    if not isinstance(image, np.ndarray):
-        raise ValueError(f"frame must be a numpy array (HxWx3 uint8 BGR), got {type(image).__name__}")
-    if image.ndim != 3 or image.shape[2] != 3:
-        raise ValueError(f"frame must have shape HxWx3 (BGR), got shape {image.shape}")
-    if image.shape[0] == 0 or image.shape[1] == 0:
-        raise ValueError(f"frame is empty: shape {image.shape}")
-    if image.dtype != np.uint8:
-        raise ValueError(f"frame must have dtype uint8, got dtype {image.dtype}")
-    return np.ascontiguousarray(image)
-
-
-def hue_lut(colour: ColourRange) -> np.ndarray:
-    """255 for every 8-bit FULL hue unit whose hue lies in the range, else 0 (see module doc)."""
-    return np.array(
-        [255 if colour.contains_hue(u * DEG_PER_HUE_UNIT) else 0 for u in range(HUE_UNITS)], dtype=np.uint8
-    )
-
-
-def _unit_min(fraction: float) -> int:
-    """Smallest 8-bit level L with L/255 >= fraction; the epsilon keeps a fraction that is
-    meant as exactly L/255 but was rounded up in its last bit at level L, not L + 1."""
-    return int(math.ceil(fraction * 255.0 - 1e-9))
-
-
-class _ColourMask:
-    """One colour's precomputed lookup table and S/V bounds."""
-
-    def __init__(self, colour: ColourRange) -> None:
-        self.lut = hue_lut(colour)
-        self.low = np.array([0, _unit_min(colour.saturation_min), _unit_min(colour.value_min)], np.uint8)
-        self.high = np.array([255, 255, 255], np.uint8)
-
-    def __call__(self, hsv: np.ndarray, hue: np.ndarray) -> np.ndarray:
-        return cv2.bitwise_and(cv2.LUT(hue, self.lut), cv2.inRange(hsv, self.low, self.high))
-
-
 class Segmenter:
     """Finds both colours' largest regions in one HSV conversion of the frame."""
 
     def __init__(self, params: VisionParams) -> None:
         self.params = params
-        self._hand = _ColourMask(params.hand)
-        self._object = _ColourMask(params.object)
-        k = params.kernel_px
-        self._kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)) if k > 1 else None
+        self._hand = ColourMask(params.hand)
+        self._object = ColourMask(params.object)
+        self._open = Opening(params.kernel_px)
 
     def masks(self, image: np.ndarray) -> Masks:
-        hsv = cv2.cvtColor(check_image(image), cv2.COLOR_BGR2HSV_FULL)
-        hue = cv2.extractChannel(hsv, 0)
+        hsv, hue = to_hsv(image)
         return Masks(self._open(self._hand(hsv, hue)), self._open(self._object(hsv, hue)))
 
     def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
         masks = self.masks(image)
-        hand, hand_regions = self._largest(masks.hand)
-        obj, object_regions = self._largest(masks.object)
+        hand, hand_regions = largest_region(masks.hand, self.params.min_area_px)
+        obj, object_regions = largest_region(masks.object, self.params.min_area_px)
         return Detections(hand, obj, hand_regions, object_regions, masks if with_masks else None)
-
-    def _open(self, mask: np.ndarray) -> np.ndarray:
-        if self._kernel is None:
-            return mask
-        return cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._kernel)
-
-    def _largest(self, mask: np.ndarray) -> tuple[Blob | None, int]:
-        # Labelling only the box around the selected pixels is ~25x cheaper than labelling
-        # the frame: after the opening, the box is usually just the balls.
-        x0, y0, w0, h0 = cv2.boundingRect(mask)
-        if w0 == 0:
-            return None, 0
-        _, _, stats, centroids = cv2.connectedComponentsWithStats(
-            mask[y0 : y0 + h0, x0 : x0 + w0], connectivity=8, ltype=cv2.CV_32S
-        )
-        areas = stats[1:, cv2.CC_STAT_AREA]  # label 0 is the background
-        big = int(np.count_nonzero(areas >= self.params.min_area_px))
-        if big == 0:
-            return None, 0
-        label = 1 + int(np.argmax(areas))
-        left, top, w, h, area = (int(v) for v in stats[label])
-        centre = (float(centroids[label, 0]) + x0, float(centroids[label, 1]) + y0)
-        return Blob(centre, area, (left + x0, top + y0, w, h)), big
 
 
 @lru_cache(maxsize=8)
