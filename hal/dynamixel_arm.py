@@ -136,6 +136,7 @@ class DynamixelArm(Arm):
         self.client: DynamixelClient | None = None
         self.limit_ticks: dict[int, tuple[int, int]] = {}
         self.counters = FaultCounters()
+        self._last_stats = ClientStats()
         self._present: dict[int, int] = {}
         self._goal: dict[int, int] = {}
         self._stall: dict[int, tuple[float, int]] = {}
@@ -145,8 +146,9 @@ class DynamixelArm(Arm):
 
     @property
     def stats(self) -> ClientStats:
-        """The client's counters: requests, retries, timeouts, checksum errors, failures."""
-        return self.client.stats if self.client is not None else ClientStats()
+        """The client's counters: requests, retries, timeouts, checksum errors, failures; after
+        close, those of the last connection."""
+        return self.client.stats if self.client is not None else self._last_stats
 
     @property
     def fault(self) -> DeviceFault | None:
@@ -330,7 +332,9 @@ class DynamixelArm(Arm):
         try:
             for device_id in self.ids:
                 try:
-                    with self._faults(device_id, f"torque {'on' if enabled else 'off'}", stop=enabled):
+                    # Best effort (on the way down) is neither a stop nor a fault to count.
+                    with self._faults(device_id, f"torque {'on' if enabled else 'off'}", stop=enabled,
+                                      count=strict):
                         self.client.set_torque(device_id, enabled)
                 except DeviceFault:
                     if strict:
@@ -471,4 +475,5 @@ class DynamixelArm(Arm):
                 self.client.close()
             except Exception:  # noqa: BLE001 - a vanished port is already closed
                 pass
+            self._last_stats = self.client.stats
             self.client = None

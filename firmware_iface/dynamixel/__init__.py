@@ -8,6 +8,7 @@ from .errors import (
     DynamixelError,
     HardwareAlert,
     PacketError,
+    ReplySkipped,
     ResponseTimeout,
     StatusError,
     TransientError,
@@ -17,6 +18,6 @@ from .faults import LineFaults
 __all__ = [
     "ChecksumError", "ClientStats", "DynamixelChainEmulator", "DynamixelClient", "DynamixelError",
     "HardwareAlert", "LineFaults", "MODELS", "ManualClock", "ModelSpec", "PacketError", "PingResult",
-    "ResponseTimeout", "StatusError", "TransientError", "X_SERIES_TABLE", "XM430_W350",
+    "ReplySkipped", "ResponseTimeout", "StatusError", "TransientError", "X_SERIES_TABLE", "XM430_W350",
     "radians_to_ticks", "ticks_to_radians",
 ]

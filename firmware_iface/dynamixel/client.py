@@ -17,7 +17,8 @@ import serial
 
 from . import protocol
 from .control_table import OPERATING_MODES, ModelSpec, XM430_W350, hardware_error_names
-from .errors import ChecksumError, DynamixelError, HardwareAlert, PacketError, ResponseTimeout, StatusError, TransientError
+from .errors import (ChecksumError, DynamixelError, HardwareAlert, PacketError, ReplySkipped, ResponseTimeout,
+                     StatusError, TransientError)
 from .protocol import Packet, PacketDecoder, StatusPacket
 
 
@@ -27,15 +28,18 @@ class ClientStats:
 
     requests: int = 0
     retries: int = 0
-    timeouts: int = 0
+    timeouts: int = 0  # lost replies: waited out, or skipped (below)
+    skipped_replies: int = 0  # of those, seen lost at once: a later servo of a sync read answered
     checksum_errors: int = 0
     packet_errors: int = 0
     status_errors: int = 0
     failures: int = 0  # requests that ran out of retries
+    merged_sync_reads: int = 0  # sync reads completed from the replies of several attempts
 
     def count(self, error: DynamixelError) -> None:
         if isinstance(error, ResponseTimeout):
             self.timeouts += 1
+            self.skipped_replies += isinstance(error, ReplySkipped)
         elif isinstance(error, ChecksumError):
             self.checksum_errors += 1
         elif isinstance(error, PacketError):
@@ -53,10 +57,12 @@ class PingResult:
 
 @dataclass
 class _Pending:
-    """What one request waits for: these ids, each with a status of this many bytes."""
+    """What one request waits for: these ids, each with a status of this many bytes; `in_order`
+    when they answer one after the other in the order listed (a sync read)."""
 
     ids: list[int]
     length: int | None  # None: any parameter length is accepted (ping, write)
+    in_order: bool = False
     replies: dict[int, StatusPacket] = field(default_factory=dict)
 
 
@@ -146,7 +152,7 @@ class DynamixelClient:
 
     def sync_read(self, ids: Iterable[int], address: int, length: int) -> dict[int, bytes]:
         ids = list(ids)
-        replies = self._request(protocol.sync_read(ids, address, length), ids, length)
+        replies = self._request(protocol.sync_read(ids, address, length), ids, length, in_order=True)
         return {device_id: replies[device_id].params for device_id in ids}
 
     # --- registers by name -------------------------------------------------------------------
@@ -200,15 +206,25 @@ class DynamixelClient:
     # --- the transaction ---------------------------------------------------------------------
 
     def _request(
-        self, frame: bytes, ids: list[int], length: int | None, *, allow_alert: bool = False
+        self, frame: bytes, ids: list[int], length: int | None, *, allow_alert: bool = False,
+        in_order: bool = False,
     ) -> dict[int, StatusPacket]:
         self.stats.requests += 1
+        kept: dict[int, StatusPacket] = {}  # a sync read's replies from its failed attempts
         for attempt in range(self.retries + 1):
+            pending = _Pending(ids, length, in_order)
             try:
-                replies = self._exchange(frame, _Pending(ids, length))
+                replies = self._exchange(frame, pending)
                 break
             except (TransientError, StatusError) as error:
                 self.stats.count(error)
+                if in_order and isinstance(error, TransientError):
+                    # Each servo's newest reply counts, whichever attempt brought it.
+                    kept.update(pending.replies)
+                    if all(i in kept for i in ids):
+                        self.stats.merged_sync_reads += 1
+                        replies = {i: kept[i] for i in ids}
+                        break
                 retriable = isinstance(error, TransientError) or (isinstance(error, StatusError) and error.transient)
                 if not retriable or attempt == self.retries:
                     self.stats.failures += 1
@@ -236,13 +252,26 @@ class DynamixelClient:
     def _exchange(self, frame: bytes, pending: _Pending) -> dict[int, StatusPacket]:
         self._send(frame)
         deadline = time.monotonic() + self.timeout_s
+        failed: TransientError | None = None  # of a sync read: raised once the last servo had its turn
         while True:
-            for packet in self._decoder:
-                self._accept(packet, pending)
-                if len(pending.replies) == len(pending.ids):
-                    return pending.replies
+            try:
+                for packet in self._decoder:
+                    self._accept(packet, pending)
+                    if len(pending.replies) == len(pending.ids):
+                        return pending.replies
+            except TransientError as error:
+                if not pending.in_order:
+                    raise
+                # The rest of the reply train is still read, so that none of it is taken for a
+                # reply to the retry.
+                failed = failed or error
+            if pending.in_order and pending.ids[-1] in pending.replies:
+                missing = [i for i in pending.ids if i not in pending.replies]
+                raise failed or ReplySkipped(missing, pending.ids[-1], self.timeout_s)
             remaining = deadline - time.monotonic()
             if remaining <= 0:
+                if failed is not None:
+                    raise failed
                 missing = [i for i in pending.ids if i not in pending.replies]
                 raise ResponseTimeout(missing[0] if len(missing) == 1 else None, self.timeout_s)
             self._port.timeout = remaining

@@ -48,6 +48,20 @@ class ResponseTimeout(TransientError, TimeoutError):
         super().__init__(f"no {what} from {who} within {timeout_s * 1000:.0f} ms")
 
 
+class ReplySkipped(ResponseTimeout):
+    """A later servo of a sync read answered first, so this one's reply is lost: servos answer
+    a sync read one after the other in the order listed, and a half-duplex line carries their
+    replies in that order. Raised once the last listed servo has answered, instead of waiting
+    out the timeout."""
+
+    def __init__(self, device_ids: list[int], answered_id: int, timeout_s: float) -> None:
+        self.device_id = device_ids[0] if len(device_ids) == 1 else None
+        self.skipped, self.answered_id, self.timeout_s = tuple(device_ids), answered_id, timeout_s
+        TransientError.__init__(
+            self, f"no status packet from id {', '.join(map(str, device_ids))} before the one of "
+                  f"id {answered_id}, listed after it in the sync read")
+
+
 class StatusError(DynamixelError):
     """The servo answered, and its status packet reports an error number (1-7)."""
 

@@ -148,3 +148,29 @@ def test_any_pyserial_url_opens():
             dxl.ping(1)
     with pytest.raises(serial.SerialException):
         DynamixelClient("/dev/serial/by-id/no-such-adapter")
+
+
+def _drop_frames(emulator, monkeypatch, *indices):
+    """The chain's replies numbered `indices` (from 0, in the order sent) are never sent."""
+    sent = iter(range(10**6))
+    monkeypatch.setattr(emulator.faults, "apply",
+                        lambda frame: (None, 0.0) if next(sent) in indices else (frame, 0.0))
+
+
+def test_a_reply_lost_in_a_sync_read_is_seen_when_the_last_servo_answers(client, emulator, monkeypatch):
+    _drop_frames(emulator, monkeypatch, 1)  # id 2's reply to the first attempt
+    assert set(client.sync_read_register("present_position", IDS)) == set(IDS)
+    assert (client.stats.timeouts, client.stats.skipped_replies, client.stats.retries) == (1, 1, 1)
+    assert client.stats.merged_sync_reads == 0 and client.stats.failures == 0
+
+
+def test_a_sync_read_is_completed_from_the_replies_of_two_attempts(client, emulator, monkeypatch):
+    _drop_frames(emulator, monkeypatch, 1, 6 + 4)  # id 2's first reply, id 5's second
+    assert set(client.sync_read_register("present_position", IDS)) == set(IDS)
+    assert (client.stats.skipped_replies, client.stats.retries, client.stats.merged_sync_reads) == (2, 1, 1)
+
+
+def test_a_lost_last_reply_is_waited_out(client, emulator, monkeypatch):
+    _drop_frames(emulator, monkeypatch, 5)  # id 6 answers last
+    client.sync_read_register("present_position", IDS)
+    assert (client.stats.timeouts, client.stats.skipped_replies, client.stats.retries) == (1, 0, 1)

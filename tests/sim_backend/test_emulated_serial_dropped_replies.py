@@ -1,0 +1,60 @@
+"""Under 5 % dropped status replies a whole `pointing run --backend serial-emu` still finishes.
+
+The run is the default experiment (every LCAS stage, all its episodes) with a smaller
+evaluation, driven through the CLI in this process so the arm's counters can be read after
+it. The reply timeout is `[sim.dynamixel] timeout_s = 0.01`: the emulator's pty answers a
+sync read of six servos in about half a millisecond, so 10 ms only costs time when a reply
+really is lost.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import pointing.runner
+from pointing.cli import main
+
+pytestmark = pytest.mark.slow
+
+CONFIG = """\
+[sim.dynamixel]
+drop_p = 0.05
+fault_seed = 3
+timeout_s = 0.01
+[evaluation]
+reach_targets = 20
+point_targets = 20
+"""
+
+STAGES = {"a_babbling", "b_reach_in_range", "c_attempt", "d_random", "e_interaction"}
+
+
+def test_a_full_run_with_five_percent_dropped_replies_finishes(tmp_path, monkeypatch):
+    robots = []
+    open_robot = pointing.runner.open_robot
+
+    def kept(*args, **kwargs):
+        robots.append(open_robot(*args, **kwargs))
+        return robots[-1]
+
+    monkeypatch.setattr(pointing.runner, "open_robot", kept)
+    config = tmp_path / "dropped.toml"
+    config.write_text(CONFIG)
+    out = tmp_path / "run"
+    assert main(["run", "--backend", "serial-emu", "--config", str(config), "--out", str(out)]) == 0
+
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["backend"] == "serial-emu" and m["finished"] is True
+    assert {s["name"] for s in m["stages"]} == STAGES
+    assert m["pointing"]["episodes"] == 30 and m["evaluation"]["n_reach"] == 20
+    assert robots, "the run opened no backend"
+    for robot in robots:  # the run itself, then the evaluation's own robot
+        dynamixel, injected = robot.extras["dynamixel"], robot.extras["emulator"].faults.injected
+        stats = dynamixel.stats
+        assert injected["dropped"] > 0
+        # Lost replies were counted and retried (most seen at once, when a later servo of
+        # the sync read answered); none became a fault.
+        assert stats.timeouts > 0 and stats.skipped_replies > 0 and stats.retries > 0
+        assert dynamixel.counters.device_faults == 0
