@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from typing import Any, TypeVar
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, TypeVar, get_args
 
 import pydantic
 
@@ -55,8 +57,16 @@ def _allowed_keys(model: type[pydantic.BaseModel], loc: tuple[Any, ...]) -> list
         field = getattr(current, "model_fields", {}).get(part)
         if field is None:
             return []
-        current = field.annotation
+        current = _model_in(field.annotation)
     return sorted(getattr(current, "model_fields", {}))
+
+
+def _model_in(annotation: Any) -> Any:
+    """The model inside an optional section (`Section | None`), or the annotation itself."""
+    for arg in get_args(annotation):
+        if isinstance(arg, type) and issubclass(arg, pydantic.BaseModel):
+            return arg
+    return annotation
 
 
 def interval(value: tuple[float, float], low: float, high: float, unit: str) -> tuple[float, float]:
@@ -67,6 +77,25 @@ def interval(value: tuple[float, float], low: float, high: float, unit: str) -> 
     if a >= b:
         raise ValueError(f"lower end must be below upper end, got [{a:g}, {b:g}] {unit}")
     return value
+
+
+ShoulderRangeDeg = Annotated[tuple[float, float], pydantic.AfterValidator(lambda v: interval(v, -180.0, 180.0, "deg"))]
+"""A J1 range [lower, upper], deg, as every file writes it."""
+ElbowRangeDeg = Annotated[tuple[float, float], pydantic.AfterValidator(lambda v: interval(v, 0.0, 180.0, "deg"))]
+"""A J2 (interior elbow) range [lower, upper], deg; 180 is a straight arm."""
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file's tables, or a ConfigError naming the file and what is wrong with it."""
+    source = str(path)
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(source, "", "file not found") from None
+    except (UnicodeDecodeError, IsADirectoryError, PermissionError) as exc:
+        raise ConfigError(source, "", f"cannot be read as UTF-8 text ({exc.__class__.__name__})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "", f"malformed TOML: {exc}") from None
 
 
 class Strict(pydantic.BaseModel):

@@ -47,9 +47,11 @@ def _parser() -> argparse.ArgumentParser:
     can_.add_argument("--channel", required=True, help="python-can channel, e.g. vcan0")
     can_.add_argument("--nodes", default="1-6", help="node ids, e.g. 1-6")
 
+    from pointing import calibrate_cmd
     from pointing.run_cmd import add_parsers
 
     add_parsers(sub, _add_common)
+    calibrate_cmd.add_parser(sub, _add_common)
     return parser
 
 
@@ -66,6 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return look.main(args)
         if args.command == "emulate":
             return _emulate(args)
+        if args.command == "calibrate":
+            from pointing import calibrate_cmd
+
+            return calibrate_cmd.main(args)
         from pointing import run_cmd
 
         handlers = {"run": run_cmd.run, "evaluate": run_cmd.evaluate_cmd, "plots": run_cmd.plots_cmd}

@@ -10,13 +10,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import Field, PrivateAttr, field_validator, model_validator
 
-from hal.config_error import ConfigError, Strict, interval, validate
+from hal.config_error import ConfigError, ElbowRangeDeg, ShoulderRangeDeg, Strict, interval, read_toml, validate
 from hal.geometry import PointingCriterion
 from hal.registry import RobotSpec, section_name, validate_options
 from hal.spec import ArmSpec, CameraSpec, JointLimits, SafetySpec
@@ -25,20 +24,8 @@ BackendName = Literal["sim", "can-emu", "serial-emu", "can", "serial"]
 
 
 class LimitsDeg(Strict):
-    j1: tuple[float, float] = Field((30.0, 110.0), description="shoulder J1 range, deg (paper)")
-    j2: tuple[float, float] = Field(
-        (60.0, 180.0), description="interior elbow J2 range, deg, 180 = straight (paper)"
-    )
-
-    @field_validator("j1")
-    @classmethod
-    def _j1(cls, v: tuple[float, float]) -> tuple[float, float]:
-        return interval(v, -180.0, 180.0, "deg")
-
-    @field_validator("j2")
-    @classmethod
-    def _j2(cls, v: tuple[float, float]) -> tuple[float, float]:
-        return interval(v, 0.0, 180.0, "deg")
+    j1: ShoulderRangeDeg = Field((30.0, 110.0), description="shoulder J1 range, deg (paper)")
+    j2: ElbowRangeDeg = Field((60.0, 180.0), description="interior elbow J2 range, deg, 180 = straight (paper)")
 
 
 class ArmConfig(Strict):
@@ -228,6 +215,9 @@ class LearnerConfig(Strict):
     rehearsal_per_pattern: int = Field(
         1, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
     )
+    gesture_noise_deg: float = Field(
+        0.0, ge=0.0, le=30.0, description="motor variability of the first gesture of a pointing episode, deg per joint (ours)"
+    )
     checkpoint_every: int = Field(100, ge=1, description="checkpoint every this many stimuli, and at every stage boundary")
     input_box_px: list[float] = Field(
         [], description="MRAN input box [x_min, y_min, x_max, y_max], px, mapped to [-1, 1]; [] = measured reachable workspace (ours)"
@@ -333,16 +323,7 @@ def robot_spec(config: Config) -> RobotSpec:
 def load(path: Path | None, overrides: dict[str, Any] | None = None) -> Config:
     """Read and validate a config file (None: the defaults), then apply CLI overrides."""
     source = str(path) if path is not None else "defaults"
-    data: dict[str, Any] = {}
-    if path is not None:
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(source, "", "file not found") from None
-        except (UnicodeDecodeError, IsADirectoryError, PermissionError) as exc:
-            raise ConfigError(source, "", f"cannot be read as UTF-8 text ({exc.__class__.__name__})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(source, "", f"malformed TOML: {exc}") from None
+    data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
     backend_sections = _pop_backend_sections(data, source)
     config = validate(Config, data, source)

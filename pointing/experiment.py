@@ -48,6 +48,7 @@ class LearnerParams:
     babbling_novelty: str = "error"  # "error": ||e|| > e1 is novel; "grew": only growth is
     capture_retries: int = 3
     trajectories_kept: int = 30
+    gesture_noise: float = 0.0  # rad, standard deviation per joint
 
 
 @dataclass
@@ -164,7 +165,7 @@ class Experiment:
         if state.target_px is None:
             sight = self.eyes.find_object("at the start of a pointing episode")
             target, start_px = sight.object_px, sight.hand_px
-            goal, kind = self.learner.sensorimotor.predict(target), "mran"
+            goal, kind = self._gesture(target), "mran"
         else:
             target = np.array(state.target_px)
             here = self.eyes.look()
@@ -200,6 +201,19 @@ class Experiment:
             self._transition(Event.GAVE_UP)
             return
         self._stimulus(1.0)
+
+    def _gesture(self, target: np.ndarray) -> np.ndarray:
+        """The map's gesture for the object, varied a little as every motor act is (ours).
+
+        Without the variation the learner confirms its own error: a pattern is stored as soon
+        as the demonstrator sees pointing, i.e. at the first pose inside the acceptance
+        window, and once the map's gesture lands inside it, that same gesture is stored again.
+        Acts varied around the map's output are selected by the reaction symmetrically, so
+        the stored patterns drift to the window's centre instead of staying at its edge."""
+        goal = self.learner.sensorimotor.predict(target)
+        if self.params.gesture_noise > 0.0:
+            goal = goal + self.rng.normal(0.0, self.params.gesture_noise, goal.shape)
+        return goal
 
     # --- stage (e): the demonstrator moved the object; capture it and learn the pattern ------
     def _capture(self) -> None:

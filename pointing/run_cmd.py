@@ -14,6 +14,7 @@ from rich.table import Table
 from hal.config_error import ConfigError
 from pointing import checkpoint as ckpt
 from pointing import figures, paper_check
+from pointing.calibration_use import apply, load_use
 from pointing.config import Config, config_hash, load
 from pointing.evaluation import evaluate
 from pointing.experiment import Experiment, Learner
@@ -52,10 +53,17 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         directory = RunDirectory(args.resume)
         config = directory.load_config()
+        own = directory.calibration()
+        use = None if own is None else load_use(own, args.accept_calibration)
+        if args.calibration is not None and (use is None or load_use(args.calibration, True).sha256 != use.sha256):
+            raise ConfigError(str(args.calibration), "--calibration",
+                              "is not the calibration this run started with; resume without it")
         if args.config is not None or any(v is not None for v in overrides.values()) or args.episodes:
             asked = load(args.config or directory.file(RunDirectory.CONFIG), overrides)
             if args.episodes:
                 asked = _with_episodes(asked, args.episodes)
+            if args.config is not None and use is not None:
+                asked = apply(asked, use.calibration, str(use.source))
             if config_hash(asked) != config_hash(config):
                 raise ConfigError(str(args.resume), "--resume",
                                   "the options given differ from the run's own config.toml; resume without them")
@@ -63,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
         config = load(args.config, overrides)
         if args.episodes:
             config = _with_episodes(config, args.episodes)
+        use = None
+        if args.calibration is not None:
+            use = load_use(args.calibration, args.accept_calibration)
+            config = apply(config, use.calibration, str(args.calibration))
         directory = RunDirectory(args.out or default_out(config))
     with _progress() as progress:
         task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0,
@@ -73,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
             progress.update(task, completed=s.episode, stage=s.stage, iteration=s.iteration,
                             neurons=experiment.learner.sensorimotor.n_units, G=experiment.learner.habituation.G)
 
-        runner = Runner(config, directory, on_tick=on_tick, evaluate=_evaluator(progress))
+        runner = Runner(config, directory, calibration=use, on_tick=on_tick, evaluate=_evaluator(progress))
         outcome = runner.resume() if args.resume is not None else runner.start()
     if outcome.already_finished:
         console.print(f"{directory.path}: this run already finished; nothing to resume "
@@ -180,6 +192,9 @@ def add_parsers(sub: argparse._SubParsersAction, add_common: Any) -> None:
     p.add_argument("--episodes", type=_positive)
     p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--calibration", type=Path, metavar="FILE", help="calibration.toml from `pointing calibrate`")
+    p.add_argument("--accept-calibration", action="store_true",
+                   help="use the calibration even though it was made with other devices")
 
     p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR")

@@ -10,7 +10,7 @@ from typing import Any
 import tomli_w
 
 from hal.config_error import ConfigError
-from hal.files import atomic_write_json, atomic_write_text
+from hal.files import atomic_write_bytes, atomic_write_json, atomic_write_text
 from pointing.config import Config, as_dict, load
 
 
@@ -19,6 +19,7 @@ class RunDirectory:
     METRICS = "metrics.json"
     EVENTS = "events.jsonl"
     CHECKPOINT = "checkpoint.npz"
+    CALIBRATION = "calibration.toml"
     FIGURES = "figures"
 
     def __init__(self, path: Path) -> None:
@@ -36,14 +37,17 @@ class RunDirectory:
     def figures(self) -> Path:
         return self.file(self.FIGURES)
 
-    def create(self, config: Config) -> None:
-        """A new run: refuse to write into a directory that already holds one."""
+    def create(self, config: Config, calibration: Path | None = None) -> None:
+        """A new run: refuse to write into a directory that already holds one. A copy of the
+        calibration file goes beside the config, so a resume uses the very same one."""
         if self.file(self.CONFIG).exists() or self.checkpoint.exists():
             raise ConfigError(str(self.path), "--out",
                               "already holds a run; pick another --out, or continue it with --resume")
         self.path.mkdir(parents=True, exist_ok=True)
         header = "# The resolved configuration of this run, as it was used.\n"
         atomic_write_text(self.file(self.CONFIG), header + tomli_w.dumps(as_dict(config)))
+        if calibration is not None:
+            atomic_write_bytes(self.file(self.CALIBRATION), Path(calibration).read_bytes())
         self.file(self.EVENTS).write_text("")
 
     def load_config(self) -> Config:
@@ -51,6 +55,11 @@ class RunDirectory:
         if not path.is_file():
             raise ConfigError(str(self.path), "--resume", "not a run directory (no config.toml)")
         return load(path)
+
+    def calibration(self) -> Path | None:
+        """The run's own copy of the calibration it was started with, if any."""
+        path = self.file(self.CALIBRATION)
+        return path if path.is_file() else None
 
     def finished_metrics(self) -> dict[str, Any] | None:
         path = self.file(self.METRICS)

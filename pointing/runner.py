@@ -30,6 +30,7 @@ from pointing.run_state import RunState
 from pointing.sensorimotor import SensorimotorMap
 from pointing.vision import Segmenter
 from pointing.vision_config import vision_params
+from pointing.calibration_use import CalibrationUse
 from pointing.workspace import workspace_box_px
 
 
@@ -56,14 +57,14 @@ class Runner:
         config: Config,
         directory: RunDirectory,
         *,
-        calibration_hash: str | None = None,
+        calibration: CalibrationUse | None = None,
         on_tick: Callable[[Experiment], None] | None = None,
         evaluate: Callable[[Config, Learner], dict[str, Any]] | None = None,
     ) -> None:
         self.config = config
         self.directory = directory
         self.hash = config_hash(config)
-        self.calibration_hash = calibration_hash
+        self.calibration = calibration
         self.on_tick = on_tick
         self.evaluate = evaluate
         self.wall_before = 0.0
@@ -71,12 +72,12 @@ class Runner:
     # --- entry points ------------------------------------------------------------------
     def start(self) -> RunOutcome:
         # Open the backend first: a backend that cannot start leaves no half-made run behind.
-        robot = open_backend(self.config)
+        robot = self._open()
         try:
             learner = build_learner(self.config, workspace_box_px(self.config, robot))
             robot.arm.configure()
             robot.camera.configure()
-            self.directory.create(self.config)
+            self.directory.create(self.config, None if self.calibration is None else self.calibration.source)
         except BaseException:
             robot.close()
             raise
@@ -98,7 +99,7 @@ class Runner:
     def _run(self, learner: Learner, state: RunState, rng: np.random.Generator,
              world_snapshot: dict[str, Any] | None, robot: Robot | None = None) -> RunOutcome:
         started = time.monotonic()
-        robot = robot or open_backend(self.config)
+        robot = robot or self._open()
         try:
             if robot.arm.state is LifecycleState.UNCONFIGURED:
                 robot.arm.configure()
@@ -128,6 +129,17 @@ class Runner:
         self.directory.write_metrics(result)
         self.directory.close()
         return RunOutcome(self.directory, result)
+
+    def _open(self) -> Robot:
+        """The backend, refused when the calibration was made with other devices."""
+        robot = open_backend(self.config)
+        if self.calibration is not None:
+            try:
+                self.calibration.check_devices(robot.identity())
+            except BaseException:
+                robot.close()
+                raise
+        return robot
 
     def _fault(self, robot: Robot, experiment: Experiment, started: float, exc: HalError) -> None:
         """A device failed: stop the arm, keep what was learned, say why."""
@@ -186,7 +198,7 @@ class Runner:
             seed=self.config.seed,
             wall_time_s=self.wall_before + time.monotonic() - started,
             config_hash=self.hash,
-            calibration_hash=self.calibration_hash,
+            calibration_hash=None if self.calibration is None else self.calibration.sha256,
             evaluation=evaluation,
         )
 

@@ -6,15 +6,15 @@ from pointing.config import ColourConfig, Config
 from pointing.vision import ColourRange, VisionParams
 
 
-def _colour(colour: ColourConfig) -> ColourRange:
+def colour_range(colour: ColourConfig) -> ColourRange:
     return ColourRange(tuple(colour.hue_deg), colour.saturation_min, colour.value_min)
 
 
 def vision_params(config: Config) -> VisionParams:
     v = config.vision
     return VisionParams(
-        hand=_colour(v.hand),
-        object=_colour(v.object),
+        hand=colour_range(v.hand),
+        object=colour_range(v.object),
         min_area_px=v.min_area_px,
         kernel_px=v.kernel_px,
         cover_threshold_px=v.cover_threshold_px,

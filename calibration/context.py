@@ -1,0 +1,100 @@
+"""What every step works with: the opened robot, the proposals it starts from, the draft.
+
+The wizard knows only the HAL: the CLI opens the robot and turns the config into the plain
+`Defaults` below, so nothing here reads a config file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.colour import ColourRange, find_regions
+from hal.lifecycle import LifecycleState
+from hal.registry import Robot
+from hal.types import Frame
+from calibration.schema import Calibration, ColourCal
+from calibration.ui import Answers
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """The proposals a step makes when it has measured nothing better (from the config)."""
+
+    hand: ColourRange
+    object: ColourRange
+    min_area_px: int
+    kernel_px: int
+    limits_deg: tuple[tuple[float, float], tuple[float, float]]
+    rest_pose_deg: tuple[float, float]
+    rest_radius_px: float
+    eye_offset_m: float
+    cover_threshold_px: float
+
+
+@dataclass
+class Context:
+    robot: Robot
+    defaults: Defaults
+    answers: Answers
+    previews: Path
+    previous: Calibration | None = None
+    draft: dict[str, Any] = field(default_factory=dict)
+    """Sections measured in this session, by name; they win over the previous file's."""
+
+    def section(self, name: str) -> Any:
+        """The newest value of a section: this session's, else the previous file's, else None."""
+        if name in self.draft:
+            return self.draft[name]
+        return None if self.previous is None else getattr(self.previous, name)
+
+    # --- what the steps keep asking for ------------------------------------------------
+    def frame(self) -> Frame:
+        return self.robot.camera.read_latest()
+
+    def colour(self, ball: str) -> ColourRange:
+        cal: ColourCal | None = self.section(ball)
+        if cal is None:
+            return getattr(self.defaults, ball)
+        return ColourRange(tuple(cal.hue_deg), cal.saturation_min, cal.value_min)
+
+    def find(self, image: np.ndarray, ball: str) -> list:
+        return find_regions(image, self.colour(ball), self.defaults.min_area_px, self.defaults.kernel_px)
+
+    def limits_deg(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        cal = self.section("limits")
+        if cal is None:
+            return self.defaults.limits_deg
+        return (tuple(cal.j1_deg), tuple(cal.j2_deg))  # type: ignore[return-value]
+
+    def hardware_limits_deg(self) -> tuple[tuple[float, float], ...]:
+        """What the arm was opened with: no calibrated limit may lie outside it."""
+        return tuple((math.degrees(lim.lower), math.degrees(lim.upper)) for lim in self.robot.arm.spec.limits)
+
+    def rest_pose_deg(self) -> tuple[float, float]:
+        cal = self.section("rest")
+        return tuple(cal.pose_deg) if cal is not None else self.defaults.rest_pose_deg  # type: ignore[return-value]
+
+    def move_deg(self, pose_deg: tuple[float, float]) -> np.ndarray:
+        """Move and wait; returns where the arm really is, deg."""
+        self.ensure_active()
+        result = self.robot.arm.move_to(np.radians(np.asarray(pose_deg, dtype=float)))
+        return np.degrees(result.state.positions)
+
+    def ensure_active(self) -> None:
+        """Activate the arm if a step left it inactive (torque off, a stall's stop)."""
+        arm = self.robot.arm
+        if arm.state is LifecycleState.UNCONFIGURED:
+            arm.configure()
+        if arm.state is not LifecycleState.ACTIVE:
+            arm.activate()  # which switches the power stage on, from where the arm stands
+
+    def hand_at(self, pose_deg: tuple[float, float]) -> tuple[np.ndarray, Any]:
+        """Move to a pose, look, and return (measured joints deg, the one hand region or None)."""
+        reached = self.move_deg(pose_deg)
+        regions = self.find(self.frame().image, "hand")
+        return reached, (regions[0] if len(regions) == 1 else None)

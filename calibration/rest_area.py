@@ -1,0 +1,37 @@
+"""The rest pose and where it appears: the robot's "I am saturated" signal (paper 3.3)."""
+
+from __future__ import annotations
+
+import math
+
+from calibration.context import Context
+from calibration.schema import RestCal
+
+
+def _pose(text: str, limits: tuple[tuple[float, float], ...]) -> tuple[float, float]:
+    parts = text.replace(",", " ").split()
+    if len(parts) != 2:
+        raise ValueError(f"rest pose: give two angles 'J1 J2' in deg, got {text!r}")
+    pose = tuple(float(p) for p in parts)
+    for name, value, (lo, hi) in zip(("j1", "j2"), pose, limits):
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"rest pose: {name} = {value:g} deg lies outside the limits [{lo:g}, {hi:g}]")
+    return pose  # type: ignore[return-value]
+
+
+def run(ctx: Context) -> dict[str, RestCal]:
+    limits = ctx.limits_deg()
+    proposed = ctx.rest_pose_deg()
+    ctx.answers.say("[bold]Rest pose[/bold]: where the arm goes when it has learned all it can here; "
+                    "it should keep the hand clear of the table's middle.")
+    pose = ctx.answers.parsed("Rest pose, J1 J2 in deg", f"{proposed[0]:g} {proposed[1]:g}",
+                              lambda text: _pose(text, limits))
+    reached, region = ctx.hand_at(pose)
+    if region is None:
+        raise ValueError(f"rest: at the rest pose {pose} the hand's range does not find exactly one region; "
+                         "check the hue step, or choose a pose where the fingertip is in view")
+    radius = ctx.answers.number("Rest area radius, px", ctx.defaults.rest_radius_px, 1.0, 500.0)
+    ctx.answers.say(f"  at rest the fingertip appears at ({region.centre[0]:.1f}, {region.centre[1]:.1f}) px, "
+                    f"joints {reached.round(2).tolist()} deg")
+    return {"rest": RestCal(pose_deg=pose, hand_px=(round(region.centre[0], 2), round(region.centre[1], 2)),
+                            radius_px=radius)}
