@@ -28,68 +28,18 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
 
 import can
 import numpy as np
 
-from firmware_iface.cia402 import (Cia402Client, Cia402Error, JointScaling, JointSpec, State)
+from firmware_iface.cia402 import Cia402Client, Cia402Error, JointScaling, JointSpec
 from hal.arm import Arm
 from hal.clock import Clock
 from hal.config_error import ConfigError
 from hal.errors import DeviceFault, HeldJointError, LifecycleError
 from hal.spec import ArmSpec
-
-
-class ArmClient(Cia402Client):
-    """The client with what the arm needs beyond start(): bring-up without enabling, disable,
-    and heartbeat supervision on a given clock (wall time on a real bus, simulated time when
-    the drives are emulated in step with a simulation)."""
-
-    def __init__(self, joints: Sequence[JointSpec], *, now: Callable[[], float] = time.monotonic,
-                 timeouts: dict[str, float] | None = None, **kwargs: Any) -> None:
-        for name, value in (timeouts or {}).items():
-            setattr(self, name, value)  # instance attributes shadow the class defaults
-        super().__init__(joints, now=now, **kwargs)
-
-    def bring_up_disabled(self, joint: JointSpec) -> None:
-        """Everything `start()` does for a node except the 402 enable."""
-        self._bring_up(joint, enable=False)
-        self._seed_pdo_values(joint.node_id)
-
-    QUICK_STOP_WAIT = 0.25  # s the stop waits for the drives to report it
-
-    def quick_stop_all(self) -> None:
-        """Quick stop to every drive, then wait (briefly, errors ignored: this runs while
-        handling one) until every drive still heard from reports it is stopping or off."""
-        from firmware_iface.cia402.statemachine import CONTROLWORD, Command, state_from_statusword
-        for nid in self.nodes:
-            try:
-                self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
-            except (Cia402Error, can.CanError, OSError):
-                pass
-        stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT,
-                   State.FAULT_REACTION_ACTIVE)
-        deadline = time.monotonic() + min(self.QUICK_STOP_WAIT, self.STATE_TIMEOUT)
-        now = self._now()
-        alive = [n for n in self.nodes if now - self._last_heartbeat.get(n, now) <= self.HEARTBEAT_TIMEOUT]
-        while time.monotonic() < deadline:
-            try:
-                if all(state_from_statusword(self._statusword(n)) in stopped for n in alive):
-                    return
-            except (Cia402Error, can.CanError, OSError):
-                return
-            time.sleep(self.POLL_INTERVAL)
-
-    def hold(self, name: str, rad: float) -> None:
-        """A set-point for a held joint (refused by `command`)."""
-        self._setpoint(self._joint(name).node_id, self.target_counts(name, rad))
-
-    def disable(self, names: Iterable[str] | None = None) -> None:
-        for nid in self._ids(names):
-            self._drive_to(nid, State.SWITCH_ON_DISABLED)
 
 
 def joint_specs(spec: ArmSpec, node_ids: Sequence[int], scalings: Sequence[JointScaling],
@@ -127,8 +77,8 @@ class Cia402Arm(Arm):
         timeouts: dict[str, float] | None = None,
         clock: Clock | None = None,
         name: str | None = None,
-        client_factory: Callable[..., ArmClient] = ArmClient,
         heartbeat_clock: Callable[[], float] | None = None,
+        host_heartbeat: str = "thread",
     ) -> None:
         self.bus_name = f"CAN bus {interface or 'default interface'} channel {channel or 'default'}"
         super().__init__(spec, clock, name or f"cia402-arm {interface or ''}:{channel or ''}")
@@ -154,9 +104,9 @@ class Cia402Arm(Arm):
                             if v is not None}
         self._bus = bus
         self._timeouts = dict(timeouts or {})
-        self._client_factory = client_factory
+        self._host_heartbeat = host_heartbeat
         self._heartbeat_clock = heartbeat_clock or time.monotonic
-        self.client: ArmClient | None = None
+        self.client: Cia402Client | None = None
         self._fault: DeviceFault | None = None
         self._stopped = False
         self._sent: dict[int, int] = {}  # last set-point per node, so a repeat is not re-sent
@@ -176,9 +126,9 @@ class Cia402Arm(Arm):
 
     def _on_configure(self) -> None:
         try:
-            self.client = self._client_factory(
+            self.client = Cia402Client(
                 self.joints, bus=self._bus, now=self._heartbeat_clock, timeouts=self._timeouts,
-                **self._bus_kwargs)
+                host_heartbeat=self._host_heartbeat, **self._bus_kwargs)
         except Cia402Error as exc:
             raise ConfigError("can", "node_ids", str(exc)) from None
         try:
@@ -187,7 +137,7 @@ class Cia402Arm(Arm):
             for joint in self.joints:
                 with self._faults(f"NMT start-up and configuration of node {joint.node_id}",
                                   joint.node_id):
-                    self.client.bring_up_disabled(joint)
+                    self.client.bring_up(joint.name, enable=False)
             self._read_positions()
         except Exception:
             self._close_client()
@@ -291,7 +241,7 @@ class Cia402Arm(Arm):
             except (Cia402Error, can.CanError, OSError):
                 pass
 
-    def _require_client(self) -> ArmClient:
+    def _require_client(self) -> Cia402Client:
         if self.client is None:
             raise LifecycleError(self.device_name, f"{self.bus_name} not connected")
         return self.client

@@ -30,11 +30,9 @@ import can
 import numpy as np
 from pydantic import Field
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
-from firmware_iface.cia402 import codec
-from firmware_iface.cia402.statemachine import AUTOMATIC
+from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock
 from hal.can_backend import DriveOptions
-from hal.cia402_arm import ArmClient, Cia402Arm
+from hal.cia402_arm import Cia402Arm
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 from sim_backend.backend import assemble
@@ -93,53 +91,12 @@ class _Counter(can.Listener):
         self.handled += 1
 
 
-class _SteppedEmulator(Cia402Emulator):
-    """Drives on simulated time; counts handled frames; the automatic 402 transitions
-    (NOT READY TO SWITCH ON, FAULT REACTION ACTIVE) also complete on a frame, since between
-    simulation steps no tick comes."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.handled = 0
-
-    def on_frame(self, can_id: int, data: bytes) -> None:
-        with self._lock:
-            for drive in self.drives.values():
-                if drive.state in AUTOMATIC and not drive.faults.bus_off:
-                    drive.state = AUTOMATIC[drive.state][0]
-            super().on_frame(can_id, data)
-            self.handled += 1
-
-
-class SimTimeClient(ArmClient):
-    """The host's heartbeat on simulated time: the bridge calls `beat` on every step."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._beating = False
-        self._next_beat = 0.0
-
-    def start_host_heartbeat(self) -> None:
-        self._beating = True
-        self._next_beat = self._now()
-
-    def stop_host_heartbeat(self) -> None:
-        self._beating = False
-
-    def beat(self) -> None:
-        now = self._now()
-        if self._beating and self._connected and now >= self._next_beat:
-            self.network.send_message(codec.HEARTBEAT_BASE + self.HOST_NODE_ID,
-                                      bytes([codec.NMT_OPERATIONAL]))
-            self._next_beat = now + self.HOST_HEARTBEAT_PERIOD
-
-
 class DriveBridge:
     """Couples the emulated drives to the sim arm, one clock step at a time."""
 
     barrier_timeout_s = 2.0
 
-    def __init__(self, world: SimWorld, emulator: _SteppedEmulator, arm: Cia402Arm,
+    def __init__(self, world: SimWorld, emulator: Cia402Emulator, arm: Cia402Arm,
                  host_bus: _CountingBus, drive_bus: _CountingBus, clock: ManualClock) -> None:
         self.world, self.emulator, self.arm = world, emulator, arm
         self.host_bus, self.drive_bus, self.emu_clock = host_bus, drive_bus, clock
@@ -166,10 +123,10 @@ class DriveBridge:
 
     def barrier(self) -> None:
         """Until each side has handled every frame the other has sent."""
-        self._wait(lambda: self.emulator.handled >= self.host_bus.sent,
+        self._wait(lambda: self.emulator.frames_handled >= self.host_bus.sent,
                    f"the drives did not handle the host's {self.host_bus.sent} frames")
         client = self.arm.client
-        if client is not None and client._connected:
+        if client is not None and client.connected:
             self._host_listening()
             self._wait(lambda: self.host_handled.handled >= self.drive_bus.sent,
                        f"the host did not handle the drives' {self.drive_bus.sent} frames")
@@ -177,26 +134,25 @@ class DriveBridge:
     def step(self, n: int) -> None:
         """`n` physics steps, in chunks no longer than the host's heartbeat period, so that a
         long sleep does not starve the drives' heartbeat consumers."""
-        chunk = max(1, int(SimTimeClient.HOST_HEARTBEAT_PERIOD * self.world.physics_hz))
+        chunk = max(1, int(Cia402Client.HOST_HEARTBEAT_PERIOD * self.world.physics_hz))
         while n > 0:
             self._step(min(n, chunk))
             n -= chunk
 
     def _step(self, n: int) -> None:
         client = self.arm.client
-        if isinstance(client, SimTimeClient):
+        if client is not None:
             client.beat()
         self.barrier()
         dt = n / self.world.physics_hz
         measured, _ = self.world.arm.read()
         targets = np.array(measured, dtype=float)
-        with self.emulator._lock:
+        with self.emulator.lock:
             self.emulator.advance(dt)
             for k, joint in enumerate(self.active):
-                drive = self.emulator[joint.node_id]
-                if drive.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE) \
-                        and not drive.faults.stuck and not drive.faults.bus_off:
-                    targets[k] = joint.scaling.to_rad(round(drive.motion.position))
+                demand = self.emulator[joint.node_id].demand()
+                if demand is not None:
+                    targets[k] = joint.scaling.to_rad(demand)
         self.world.arm.drive(targets)
         self.world.step(n)
         self.steps += 1
@@ -207,20 +163,11 @@ class DriveBridge:
         """The arm's measured joints as the drives' position actual, and out in their TPDOs."""
         active, held = self.world.arm.read()
         values = [*(float(q) for q in active), *(float(held[j.name]) for j in self.held)]
-        with self.emulator._lock:
+        with self.emulator.lock:
             for joint, q in zip(self.arm.joints, values):
                 drive = self.emulator.drives.get(joint.node_id)
-                if drive is None:
-                    continue
-                counts = float(joint.scaling.to_counts(q))
-                changed, drive.actual = counts != drive.actual, counts
-                if drive.state not in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
-                    drive.motion.position = drive.actual
-                if changed and not drive.faults.bus_off:
-                    try:
-                        drive._send_tpdo(self.emu_clock.now())
-                    except Exception:  # noqa: BLE001 - an unusable mapping: nothing to send
-                        pass
+                if drive is not None:
+                    drive.set_position_actual(float(joint.scaling.to_counts(q)))
 
 
 class BridgedClock(SimClock):
@@ -259,7 +206,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
     drives = options.cia402
     world = SimWorld(spec, options)
     channel = f"pointing-can-emu-{next(_channels)}"
-    emulator: _SteppedEmulator | None = None
+    emulator: Cia402Emulator | None = None
     buses: list[can.BusABC] = []
     try:
         drive_bus = _CountingBus(can.Bus(interface="virtual", channel=channel, receive_own_messages=False))
@@ -272,11 +219,12 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
         arm_kwargs["timeouts"]["POLL_INTERVAL"] = 0.0002  # replies come within microseconds here
         arm = Cia402Arm(spec.arm, interface="virtual", channel=channel, bus=host_bus.bus,
                         clock=clock, name=f"can-emu-arm virtual:{channel}",
-                        client_factory=SimTimeClient, heartbeat_clock=clock.now, **arm_kwargs)
+                        host_heartbeat="manual", heartbeat_clock=clock.now, **arm_kwargs)
         active, held = world.arm.read()
         values = [*active, *(held[j.name] for j in arm.joints[len(active):])]
-        emulator = _SteppedEmulator(
-            drives.node_ids, bus=drive_bus.bus, clock=emu_clock, seed=drives.fault_seed,
+        # Automatic 402 transitions settle on frames too: between simulation steps no tick comes.
+        emulator = Cia402Emulator(
+            drives.node_ids, bus=drive_bus.bus, clock=emu_clock, seed=drives.fault_seed, settle_on_frame=True,
             initial_positions={j.node_id: j.scaling.to_counts(float(q)) for j, q in zip(arm.joints, values)})
         emulator.TICK_S = EMULATOR_TICK_S
         emulator.start()

@@ -22,8 +22,6 @@ Config: the `[sim]` section as for `sim`, plus `[sim.dynamixel]` (ids and calibr
 from __future__ import annotations
 
 
-import threading
-import time
 from typing import Any
 
 import numpy as np
@@ -31,7 +29,6 @@ import serial
 from pydantic import Field
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults
-from firmware_iface.dynamixel.protocol import Packet
 from hal.dynamixel_arm import DynamixelArm, JointCalibration
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
@@ -61,22 +58,6 @@ class Options(SimOptions):
     dynamixel: EmulatorOptions = EmulatorOptions()
 
 
-class _CountingEmulator(DynamixelChainEmulator):
-    """The chain, counting the instruction packets it has handled (for the bridge's barrier)."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.handled = 0
-        self.handled_changed = threading.Condition(self._lock)
-
-    def handle(self, packet: Packet) -> list[bytes]:
-        with self._lock:
-            replies = super().handle(packet)
-            self.handled += 1
-            self.handled_changed.notify_all()
-            return replies
-
-
 class _FrameCounter:
     """Opens the host's port and counts the frames written to it (the client writes one per call)."""
 
@@ -104,7 +85,7 @@ class ServoBridge:
     def __init__(
         self,
         world: SimWorld,
-        emulator: _CountingEmulator,
+        emulator: DynamixelChainEmulator,
         calibration: tuple[JointCalibration, ...],
         frames: _FrameCounter,
     ) -> None:
@@ -117,24 +98,19 @@ class ServoBridge:
 
     def wait_for_host(self) -> None:
         """Until the emulator has handled every frame the host has written."""
-        deadline = time.monotonic() + self.barrier_timeout_s
-        with self.emulator.handled_changed:
-            while self.emulator.handled < self.frames.written:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise RuntimeError(
-                        f"serial-emu bridge: the emulator on {self.emulator.port} handled "
-                        f"{self.emulator.handled} of {self.frames.written} host frames within "
-                        f"{self.barrier_timeout_s} s"
-                    )
-                self.emulator.handled_changed.wait(remaining)
+        if not self.emulator.wait_until_handled(self.frames.written, self.barrier_timeout_s):
+            raise RuntimeError(
+                f"serial-emu bridge: the emulator on {self.emulator.port} handled "
+                f"{self.emulator.handled} of {self.frames.written} host frames within "
+                f"{self.barrier_timeout_s} s"
+            )
 
     def pull_goals(self) -> None:
         """The active servos' goals to the arm's motors; a servo without torque holds where it is."""
         self.wait_for_host()
         measured, _ = self.world.arm.read()
         targets = np.array(measured, dtype=float)
-        with self.emulator.handled_changed:
+        with self.emulator.lock:
             for k, cal in enumerate(self.active):
                 servo = self.emulator.servo(cal.id)
                 if servo.get("torque_enable") and not servo.hardware_error and not servo.stuck:
@@ -144,7 +120,7 @@ class ServoBridge:
     def push_present(self) -> None:
         """The arm's measured joints as the servos' present positions."""
         active, held = self.world.arm.read()
-        with self.emulator.handled_changed:
+        with self.emulator.lock:
             for cal, q in zip(self.active, active):
                 self.emulator.set_present_position(cal.id, cal.to_ticks(float(q)))
             for cal, name in zip(self.held, self.held_names):
@@ -181,9 +157,9 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
     """A sim world whose arm is reached over Protocol 2.0 on a pty; devices come back unconfigured."""
     chain = options.dynamixel
     world = SimWorld(spec, options)
-    emulator: _CountingEmulator | None = None
+    emulator: DynamixelChainEmulator | None = None
     try:
-        emulator = _CountingEmulator(
+        emulator = DynamixelChainEmulator(
             chain.ids,
             clock=lambda: world.time,
             faults=LineFaults(drop_p=chain.drop_p, corrupt_p=chain.corrupt_p, seed=chain.fault_seed),

@@ -15,7 +15,7 @@ import math
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -106,7 +106,12 @@ class _SupervisedNetwork(canopen.Network):
 
 
 class Cia402Client:
-    """CiA 402 drives of one arm. Timeouts are class attributes so tests can shorten them."""
+    """CiA 402 drives of one arm. Timeouts are class attributes so tests can shorten them;
+    ``timeouts={"SDO_TIMEOUT": 0.05, ...}`` overrides them for one client.
+
+    The host's own heartbeat comes from python-can's periodic sender (``host_heartbeat=
+    "thread"``) or, with ``"manual"``, from ``beat()`` calls on the ``now`` clock: a caller
+    that steps simulated time beats on every step."""
 
     SDO_TIMEOUT = 0.3  # s per SDO attempt
     SDO_ATTEMPTS = 3
@@ -120,11 +125,25 @@ class Cia402Client:
     CONSUMER_TIMEOUT_MS = 250  # written to each drive's 0x1016: host silence it tolerates
     TPDO_EVENT_TIMER_MS = 100
     NOTIFIER_CYCLE = 0.05
+    QUICK_STOP_WAIT = 0.25  # s quick_stop_all() waits for the drives to report the stop
     HOST_NODE_ID = 0x7F
+    TIMEOUT_NAMES = ("SDO_TIMEOUT", "SDO_ATTEMPTS", "BOOTUP_TIMEOUT", "STATE_TIMEOUT",
+                     "SETPOINT_ACK_TIMEOUT", "POLL_INTERVAL", "DRIVE_HEARTBEAT_MS",
+                     "HEARTBEAT_TIMEOUT", "HOST_HEARTBEAT_PERIOD", "CONSUMER_TIMEOUT_MS",
+                     "TPDO_EVENT_TIMER_MS", "NOTIFIER_CYCLE", "QUICK_STOP_WAIT")
 
     def __init__(self, joints: Sequence[JointSpec], *, bus: can.BusABC | None = None,
                  eds_path: str | Path | None = None, now: Callable[[], float] = time.monotonic,
+                 timeouts: Mapping[str, float] | None = None, host_heartbeat: str = "thread",
                  **bus_kwargs: Any) -> None:
+        for name, value in (timeouts or {}).items():
+            if name not in self.TIMEOUT_NAMES:
+                raise Cia402ConfigError(None, f"unknown timeout {name!r}; have {list(self.TIMEOUT_NAMES)}")
+            setattr(self, name, value)  # instance attributes shadow the class defaults
+        if host_heartbeat not in ("thread", "manual"):
+            raise Cia402ConfigError(None, f"host_heartbeat must be 'thread' or 'manual', got {host_heartbeat!r}")
+        self._manual_heartbeat = host_heartbeat == "manual"
+        self._next_beat: float | None = None
         # Heartbeats are supervised on `now`: wall time on a bus, simulated time when the
         # drives are emulated in step with a simulation.
         self._now = now
@@ -177,6 +196,14 @@ class Cia402Client:
         self.start_host_heartbeat()
         return self
 
+    @property
+    def connected(self) -> bool:
+        return self._connected
+
+    def now(self) -> float:
+        """The clock heartbeats are supervised (and, when manual, produced) on."""
+        return self._now()
+
     def start(self) -> Cia402Client:
         """Connect and bring every drive to OPERATION ENABLED in profile position mode."""
         if not self._connected:
@@ -184,6 +211,15 @@ class Cia402Client:
         for joint in self._by_id.values():
             self._bring_up(joint)
         return self
+
+    def bring_up(self, name: str, *, enable: bool = True) -> None:
+        """What `start()` does for one drive: NMT reset and start, heartbeats, 0x607D, profile,
+        PDOs, profile position mode, then OPERATION ENABLED, or, with ``enable=False``, the
+        power stage left off (positions readable)."""
+        joint = self._joint(name)
+        self._bring_up(joint, enable=enable)
+        if not enable:
+            self._seed_pdo_values(joint.node_id)
 
     def close(self) -> None:
         self.stop_host_heartbeat()
@@ -206,16 +242,28 @@ class Cia402Client:
         self.close()
 
     def start_host_heartbeat(self) -> None:
-        if self._host_heartbeat is None:
+        if self._manual_heartbeat:
+            if self._next_beat is None:
+                self._next_beat = self._now()
+        elif self._host_heartbeat is None:
             self._host_heartbeat = self.network.send_periodic(
                 codec.HEARTBEAT_BASE + self.HOST_NODE_ID, bytes([codec.NMT_OPERATIONAL]),
                 self.HOST_HEARTBEAT_PERIOD)
 
     def stop_host_heartbeat(self) -> None:
         """Silence the host (the drives' heartbeat consumers then fault them)."""
+        self._next_beat = None
         if self._host_heartbeat is not None:
             self._host_heartbeat.stop()
             self._host_heartbeat = None
+
+    def beat(self) -> None:
+        """With ``host_heartbeat="manual"``: send the host's heartbeat if one is due on `now`."""
+        now = self._now()
+        if self._connected and self._next_beat is not None and now >= self._next_beat:
+            self.network.send_message(codec.HEARTBEAT_BASE + self.HOST_NODE_ID,
+                                      bytes([codec.NMT_OPERATIONAL]))
+            self._next_beat = now + self.HOST_HEARTBEAT_PERIOD
 
     def _bring_up(self, joint: JointSpec, enable: bool = True) -> None:
         """NMT, heartbeats, 0x607D, profile, PDOs, OPERATIONAL, profile position mode, and
@@ -487,6 +535,37 @@ class Cia402Client:
                                                                  State.FAULT_REACTION_ACTIVE):
                 self._drive_to(nid, State.SWITCH_ON_DISABLED)
 
+    def disable(self, names: Iterable[str] | None = None) -> None:
+        """Power stages off: to SWITCH ON DISABLED."""
+        for nid in self._ids(names):
+            self._drive_to(nid, State.SWITCH_ON_DISABLED)
+
+    def heard_from(self, name: str) -> bool:
+        """Whether the drive's heartbeat is within ``HEARTBEAT_TIMEOUT`` (or not yet supervised)."""
+        nid = self._joint(name).node_id
+        now = self._now()
+        return now - self._last_heartbeat.get(nid, now) <= self.HEARTBEAT_TIMEOUT
+
+    def quick_stop_all(self) -> None:
+        """The emergency path, which never raises: quick stop to every drive, then wait at most
+        ``QUICK_STOP_WAIT`` until every drive still heard from reports it is stopping or off."""
+        for nid in self.nodes:
+            try:
+                self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
+            except (Cia402Error, can.CanError, OSError):
+                pass
+        stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT,
+                   State.FAULT_REACTION_ACTIVE)
+        alive = [j.node_id for j in self.joints.values() if self.heard_from(j.name)]
+        deadline = time.monotonic() + min(self.QUICK_STOP_WAIT, self.STATE_TIMEOUT)
+        while time.monotonic() < deadline:
+            try:
+                if all(state_from_statusword(self._statusword(n)) in stopped for n in alive):
+                    return
+            except (Cia402Error, can.CanError, OSError):
+                return
+            time.sleep(self.POLL_INTERVAL)
+
     def quick_stop(self, names: Iterable[str] | None = None) -> None:
         """Quick stop every named drive first, then wait for each to be stopping or off."""
         ids = self._ids(names)
@@ -537,6 +616,10 @@ class Cia402Client:
         counts = self.target_counts(name, rad)
         self._setpoint(joint.node_id, counts)
         return counts
+
+    def hold(self, name: str, rad: float) -> None:
+        """A set-point for a held joint (which `command` refuses)."""
+        self._setpoint(self._joint(name).node_id, self.target_counts(name, rad))
 
     def _setpoint(self, nid: int, counts: int) -> None:
         self._stage_target(nid, counts)

@@ -277,6 +277,28 @@ class EmulatedDrive:
         code, register = FAULT_KINDS[kind]
         self.fault(code, register)
 
+    def demand(self) -> int | None:
+        """The profile generator's position demand, counts, while the drive drives its motor
+        (OPERATION ENABLED or QUICK STOP ACTIVE, not stuck, not bus-off); None otherwise. An
+        outside physics model moves the joint there."""
+        if self.state not in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE) \
+                or self.faults.stuck or self.faults.bus_off:
+            return None
+        return round(self.motion.position)
+
+    def set_position_actual(self, counts: float) -> None:
+        """Where an outside physics model put the joint: 0x6064, sent in the TPDO when it
+        changed. A drive that is not driving its motor follows with its demand, so an enable
+        starts where the joint is."""
+        changed, self.actual = counts != self.actual, float(counts)
+        if self.state not in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
+            self.motion.position = self.actual
+        if changed and not self.faults.bus_off:
+            try:
+                self._send_tpdo(self._clock.now())
+            except Cia402FrameError:
+                self.rejected_frames += 1  # a mapping made unusable by a bad write
+
     def force_state(self, state: State) -> None:
         """Put the state machine in ``state`` directly (tests of the transition table)."""
         self.state = state
@@ -473,7 +495,14 @@ class Cia402Emulator:
       (EMCY 0x8611): FAULT REACTION ACTIVE, then FAULT on the next tick;
     * ``.faults.bus_off``: the drive goes silent and deaf (the host sees its heartbeat stop);
     * ``.faults.refuse_pdo_remap``: PDO mapping writes are aborted (host falls back to SDO);
-    * ``.force_state(state)``: set the 402 state directly.
+    * ``.force_state(state)``: set the 402 state directly;
+    * ``settle_on_frame=True``: the automatic transitions (NOT READY TO SWITCH ON, FAULT
+      REACTION ACTIVE) also complete on every received frame, not only on a tick, for a
+      manual clock that is advanced seldom (in step with a simulation).
+
+    An outside physics model couples through ``drive.demand()`` (where the drive wants the
+    joint) and ``drive.set_position_actual(counts)`` (where it is), under ``emulator.lock``;
+    ``frames_handled`` counts the frames received so far.
 
     Behaviour a test can rely on: a target outside 0x607D is clamped to the nearest limit and
     flagged (statusword bit 11, ``clamped_targets``); every value written to 0x607A is kept
@@ -494,7 +523,7 @@ class Cia402Emulator:
                  interface: str = "virtual", bus: can.BusABC | None = None,
                  clock: Clock | None = None, seed: int = 0,
                  initial_positions: Mapping[int, int] | None = None,
-                 **bus_kwargs: Any) -> None:
+                 settle_on_frame: bool = False, **bus_kwargs: Any) -> None:
         self.node_ids = tuple(node_ids)
         if not self.node_ids or len(set(self.node_ids)) != len(self.node_ids) \
                 or not all(1 <= n <= 127 for n in self.node_ids):
@@ -507,13 +536,15 @@ class Cia402Emulator:
         self._own_bus = bus is None
         self._seed = seed
         self._initial = dict(initial_positions or {})
-        self._lock = threading.RLock()
+        self.lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.network: _EmulatorNetwork | None = None
         self.drives: dict[int, EmulatedDrive] = {}
         self.frame_errors = 0
         self.last_frame_error: Cia402Error | None = None
+        self.settle_on_frame = settle_on_frame
+        self.frames_handled = 0
 
     def __getitem__(self, node_id: int) -> EmulatedDrive:
         return self.drives[node_id]
@@ -523,7 +554,7 @@ class Cia402Emulator:
             self._bus = can.Bus(**self._bus_args)
         self.network = _EmulatorNetwork(self._bus, self)
         self.network.NOTIFIER_CYCLE = self.NOTIFIER_CYCLE
-        with self._lock:
+        with self.lock:
             for node_id in self.node_ids:
                 faults = DriveFaults(seed=self._seed * 1000 + node_id)
                 self.drives[node_id] = EmulatedDrive(node_id, self.network, self.clock, faults,
@@ -560,7 +591,7 @@ class Cia402Emulator:
             self.step()
 
     def step(self) -> None:
-        with self._lock:
+        with self.lock:
             self._tick_locked()
 
     def _tick_locked(self) -> None:
@@ -582,7 +613,11 @@ class Cia402Emulator:
 
     def on_frame(self, can_id: int, data: bytes) -> None:
         """Handle one received frame; malformed ones are counted, nothing is raised."""
-        with self._lock:
+        with self.lock:
+            if self.settle_on_frame:
+                for drive in self.drives.values():
+                    if drive.state in AUTOMATIC and not drive.faults.bus_off:
+                        drive.state = AUTOMATIC[drive.state][0]
             try:
                 self._dispatch(can_id, bytes(data))
             except (Cia402Error, SdoAbortedError, struct.error) as exc:
@@ -591,6 +626,8 @@ class Cia402Emulator:
                 self.frame_errors += 1
                 self.last_frame_error = exc if isinstance(exc, Cia402Error) else \
                     Cia402FrameError(codec.node_of(can_id), str(exc))
+            finally:
+                self.frames_handled += 1
 
     def _dispatch(self, can_id: int, data: bytes) -> None:
         live = [d for d in self.drives.values() if not d.faults.bus_off]

@@ -58,6 +58,8 @@ class DynamixelChainEmulator:
       set_stuck(id)        the joint no longer moves (a jammed gear, a held link)
       inject_hardware_error(id, bit)  latch a hardware error, 'overload' (bit 5) by default
       set_present_position(id, ticks) let an outside physics model decide where a joint is
+                           (under `lock`; `handled` and `wait_until_handled` tell when the
+                           host's packets have all been handled)
 
     Records: `goal_log` holds every goal position received, as received and as applied, so a
     test can prove nothing outside the limits reached the wire; `servos` gives each servo.
@@ -78,7 +80,9 @@ class DynamixelChainEmulator:
         self.servos = [
             EmulatedServo(i, spec, clock, self.goal_log, refuse_out_of_limit=refuse_out_of_limit) for i in ids
         ]
-        self._lock = threading.RLock()
+        self.lock = threading.RLock()
+        self.handled = 0  # instruction packets handled (for a caller that must wait for them)
+        self._handled_changed = threading.Condition(self.lock)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._master, self._slave = os.openpty()
@@ -98,22 +102,35 @@ class DynamixelChainEmulator:
         raise KeyError(f"no servo with id {device_id} on the chain")
 
     def set_stuck(self, device_id: int, stuck: bool = True) -> None:
-        with self._lock:
+        with self.lock:
             self.servo(device_id).stuck = stuck
 
     def inject_hardware_error(self, device_id: int, bit: int = HW_OVERLOAD_BIT) -> None:
-        with self._lock:
+        with self.lock:
             self.servo(device_id).raise_hardware_error(bit)
 
     def set_present_position(self, device_id: int, ticks: float) -> None:
-        with self._lock:
+        with self.lock:
             self.servo(device_id).set_present_position(ticks)
 
     # --- the instructions --------------------------------------------------------------------
 
+    def wait_until_handled(self, count: int, timeout_s: float) -> bool:
+        """Until `handled` reaches `count`; False when `timeout_s` passed first."""
+        with self._handled_changed:
+            return self._handled_changed.wait_for(lambda: self.handled >= count, timeout_s)
+
     def handle(self, packet: Packet) -> list[bytes]:
         """The status frames the chain sends back for one instruction packet (no line faults)."""
-        with self._lock:
+        with self.lock:
+            try:
+                return self._handle(packet)
+            finally:
+                self.handled += 1
+                self._handled_changed.notify_all()
+
+    def _handle(self, packet: Packet) -> list[bytes]:
+        with self.lock:
             if packet.instruction == protocol.STATUS:
                 return []  # another device's reply on the bus
             if packet.instruction == protocol.SYNC_READ:

@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 import random
 
+import can
 import pytest
 
-from firmware_iface.cia402 import (Cia402CommandError, Cia402ConfigError, Cia402EmcyError,
+from firmware_iface.cia402 import (Cia402Client, Cia402CommandError, Cia402ConfigError, Cia402EmcyError,
                                    Cia402FaultError, Cia402HeartbeatError, Cia402SdoTimeoutError,
-                                   JointScaling, JointSpec, State)
+                                   JointScaling, JointSpec, State, default_joints)
 
-from .cia402_helpers import JOINTS, START_RAD, emulated_arm, wait_for
+from .cia402_helpers import JOINTS, START_RAD, channel, emulated_arm, wait_for
 
 
 def drain(client, kind=Cia402EmcyError, timeout=1.0):
@@ -182,3 +183,41 @@ def test_counts_and_radians_round_trip_through_the_scaling():
         JointScaling(direction=2)
     with pytest.raises(Cia402ConfigError):
         JointSpec("j", 1, scaling, (0.5, 0.1))
+
+
+def test_timeouts_are_given_per_client_and_unknown_ones_refused():
+    client = Cia402Client(JOINTS, bus=can.Bus(interface="virtual", channel=channel()),
+                          timeouts={"SDO_TIMEOUT": 0.07})
+    try:
+        assert client.SDO_TIMEOUT == 0.07 and Cia402Client.SDO_TIMEOUT == 0.3
+        assert all(node.sdo.RESPONSE_TIMEOUT == 0.07 for node in client.nodes.values())
+    finally:
+        client.network.bus.shutdown()
+    with pytest.raises(Cia402ConfigError, match="SDO_TIMOUT"):
+        Cia402Client(JOINTS, timeouts={"SDO_TIMOUT": 0.07})
+
+
+def test_a_manual_host_heartbeat_goes_out_when_due_on_the_given_clock():
+    ch = channel()
+    listener = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+    now = [0.0]
+    client = Cia402Client(default_joints(), interface="virtual", channel=ch, now=lambda: now[0],
+                          host_heartbeat="manual")
+    try:
+        client.connect()
+
+        def beats() -> int:
+            n = 0
+            while (msg := listener.recv(0.05)) is not None:
+                n += msg.arbitration_id == 0x700 + Cia402Client.HOST_NODE_ID
+            return n
+
+        client.beat()
+        client.beat()  # not due again yet
+        assert beats() == 1
+        now[0] += Cia402Client.HOST_HEARTBEAT_PERIOD
+        client.beat()
+        assert beats() == 1
+    finally:
+        client.close()
+        listener.shutdown()

@@ -128,7 +128,7 @@ def test_emcy_becomes_a_device_fault_and_the_arm_stops(active):
 
 def test_lost_heartbeat_becomes_a_device_fault(active):
     emulator, arm, safe, channel = active
-    with emulator._lock:
+    with emulator.lock:
         emulator[4].node.set_data(0x1017, 0, (0).to_bytes(2, "little"), check_writable=False)
     fault = _wait_fault(safe)
     _names_node_and_bus(fault, 4, channel)
