@@ -97,6 +97,8 @@ class _SupervisedNetwork(canopen.Network):
         self._client = client
 
     def notify(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        if self._client.sends(can_id):
+            return  # our own frame, echoed by a bus such as udp_multicast: not news
         try:
             self._client._screen(can_id, bytes(data))
         except Cia402FrameError as exc:
@@ -343,6 +345,16 @@ class Cia402Client:
                    self.STATE_TIMEOUT, "profile position mode in 0x6061")
 
     # -- supervision -------------------------------------------------------------------------
+
+    def sends(self, can_id: int) -> bool:
+        """Whether ``can_id`` is one the host itself sends: NMT, its heartbeat, SDO requests
+        and RPDOs to its nodes. Such a frame received is our own echo (python-can's
+        udp_multicast delivers every frame to its sender too); canopen must not take an
+        RPDO echo for a received PDO, or it calls the PDO periodic and stops sending it."""
+        if can_id in (codec.NMT_COB_ID, codec.HEARTBEAT_BASE + self.HOST_NODE_ID):
+            return True
+        base, nid = can_id & 0x780, codec.node_of(can_id)
+        return nid in self.nodes and base in (0x200, 0x300, 0x400, 0x500, codec.SDO_RX_BASE)
 
     def _screen(self, can_id: int, data: bytes) -> None:
         if can_id == codec.NMT_COB_ID:

@@ -221,3 +221,23 @@ def test_a_manual_host_heartbeat_goes_out_when_due_on_the_given_clock():
     finally:
         client.close()
         listener.shutdown()
+
+
+def test_a_bus_that_echoes_our_own_frames_changes_nothing():
+    """udp_multicast hands every frame back to its sender; a virtual bus can do the same. An
+    RPDO echo taken for a received PDO would make canopen stop sending the controlword."""
+    from firmware_iface.cia402 import Cia402Emulator
+
+    from .cia402_helpers import START_COUNTS, FastClient
+
+    ch = channel()
+    with Cia402Emulator(channel=ch, initial_positions=START_COUNTS) as emulator:
+        client = FastClient(JOINTS, interface="virtual", channel=ch, receive_own_messages=True)
+        try:
+            client.start()
+            for _ in range(3):  # more set-points than canopen needs to call a PDO periodic
+                client.move_to("j1", math.radians(72), timeout=5.0)
+                client.move_to("j1", math.radians(68), timeout=5.0)
+            assert emulator[1].received_targets[-1] == JOINTS[0].scaling.to_counts(math.radians(68))
+        finally:
+            client.close()

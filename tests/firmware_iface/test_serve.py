@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import json
+import os
+import random
+import select
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -45,3 +50,67 @@ def test_bad_ids_exit_2():
     done = subprocess.run([sys.executable, "-m", "pointing.cli", "emulate", "dynamixel", "--ids", "1,1"],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "--ids" in done.stderr
+
+
+# --- `pointing emulate cia402` on a bus another process shares: python-can's udp_multicast ---
+
+
+def _udp_multicast_bus_or_skip():
+    """(group, port) of a multicast bus two python-can buses of this process can share, or skip."""
+    pytest.importorskip("msgpack", reason="python-can's udp_multicast interface needs msgpack")
+    import can
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # a free port: no other test's traffic
+        probe.bind(("", 0))
+        port = probe.getsockname()[1]
+    group = f"239.{random.randrange(1, 255)}.{random.randrange(1, 255)}.{random.randrange(1, 255)}"
+    try:
+        a = can.Bus(interface="udp_multicast", channel=group, port=port)
+        b = can.Bus(interface="udp_multicast", channel=group, port=port)
+    except (can.CanError, OSError) as exc:
+        pytest.skip(f"no udp_multicast bus here: {exc}")
+    try:
+        a.send(can.Message(arbitration_id=0x123, data=b"ping", is_extended_id=False))
+        got = b.recv(2.0)
+    finally:
+        a.shutdown()
+        b.shutdown()
+    if got is None or got.arbitration_id != 0x123:
+        pytest.skip(f"multicast to {group} is not delivered on this machine (no multicast route on lo?)")
+    return group, port
+
+
+def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:
+    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    return proc.stdout.readline() if ready else ""
+
+
+def test_cia402_drives_served_by_another_process_over_udp_multicast():
+    from firmware_iface.cia402 import JointSpec, State
+
+    from tests.firmware_iface.cia402_helpers import SCALING, FastClient
+
+    group, port = _udp_multicast_bus_or_skip()
+    # The port is not a flag of `pointing emulate`; python-can takes extra bus arguments from
+    # CAN_CONFIG, as from its config file.
+    env = {**os.environ, "CAN_CONFIG": json.dumps({"port": port})}
+    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "emulate", "cia402", "--interface",
+                             "udp_multicast", "--channel", group, "--nodes", "1-2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        banner = _first_line(proc, 30.0)
+        assert f"CiA 402 drives [1, 2] on udp_multicast:{group}" in banner, proc.stderr.read()
+        joints = (JointSpec("j1", 1, SCALING, (-1.0, 1.0)), JointSpec("j2", 2, SCALING, (-1.0, 1.0)))
+        client = FastClient(joints, interface="udp_multicast", channel=group, port=port)
+        try:
+            client.start()  # NMT start-up, PDO mapping, profile position, OPERATION ENABLED
+            assert client.state("j1") == State.OPERATION_ENABLED == client.state("j2")
+            assert all(client.uses_pdo.values())
+            reached = client.move_to("j1", 0.2, timeout=10.0)
+            assert abs(reached - 0.2) < 1e-3
+            assert abs(client.read()["j2"]) < 1e-3  # the other drive held where it stood
+        finally:
+            client.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
