@@ -2,29 +2,39 @@
 
 A script, not a test:  .venv/bin/python benchmarks/bench_bus_cycle.py [--cycles N]
 
-One cycle is the backend Arm's own `read()` then `command(measured positions)`, called on the
-arm inside the safety layer (`robot.arm.arm`) so the safety ramp is not part of the number.
-On the emulated backends the simulation only steps when the clock sleeps, and a bare
-read + command never sleeps: what is measured is the protocol path (encode, emulated device,
-decode), not physics. Beside each backend is the time the real bus needs on the wire for the
-same frames, and the ratio measured / wire. All numbers come from one process; no time is
-asserted.
+One cycle is the backend Arm's own `read()` then `command(set-point)`, called on the arm
+inside the safety layer (`robot.arm.arm`) so the safety ramp is not part of the number. The
+set-point moves every cycle (the measured start pose +- SWING_DEG on both active joints, in
+turn), so every backend really sends it: the CiA 402 arm does not re-send an unchanged
+set-point, and a cycle that repeats one would put no frame on the bus. On the emulated
+backends the simulation only steps when the clock sleeps, and a bare read + command never
+sleeps: what is measured is the protocol path (encode, emulated device, decode), not
+physics. Beside each backend is the time the real bus needs on the wire for the same frames,
+and the ratio measured / wire. All numbers come from one process; no time is asserted.
 
 Wire-time assumptions (no turnaround, return delay time, bus arbitration or host latency):
 - Dynamixel Protocol 2.0, 10 bits per byte (start, 8 data, stop): one sync read of present
   position (4 bytes) for 6 ids plus 6 status packets, and one sync write of goal position for
   2 ids, all built with firmware_iface.dynamixel.protocol (so byte stuffing is counted).
-- CiA 402 over CAN at 1 Mbit/s: 6 TPDOs in (position actual + statusword, DLC 6) and 2 RPDOs
-  out (controlword + target, DLC 6), standard 11-bit data frames of 47 + 8*DLC bits, given
-  both without stuff bits and with the worst case floor((34 + 8*DLC - 1) / 4) stuff bits.
+- CiA 402 over CAN at 1 Mbit/s: the frames the can-emu cycle really put on the bus, counted
+  on both ends of the virtual bus with their DLCs (per commanded joint: the RPDO with the
+  new-set-point bit, the TPDO that acknowledges it, the RPDO that ends the handshake and the
+  TPDO after it; reading positions costs no frame, the drives' TPDOs are cached), as
+  standard 11-bit data frames of 47 + 8*DLC bits, given both without stuff bits and with the
+  worst case floor((34 + 8*DLC - 1) / 4) stuff bits. A real bus also carries the drives'
+  6 position TPDOs (DLC 6) per cycle, which the emulated one sends only when a position
+  changes; the static figure for those 6 TPDOs + 2 RPDOs is printed as well.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
+from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -43,7 +53,8 @@ DXL_ACTIVE = DXL_IDS[:2]
 DXL_BAUDS = (1_000_000, 4_000_000)
 DXL_BITS_PER_BYTE = 10
 CAN_BITRATE = 1_000_000
-CAN_FRAMES = (("TPDO in", 6, 6), ("RPDO out", 2, 6))  # (what, frames per cycle, DLC)
+CAN_FRAMES = (("TPDO in", 6, 6), ("RPDO out", 2, 6))  # static model: (what, frames per cycle, DLC)
+SWING_DEG = 0.5  # the set-point moves this far either side of the start pose (> 1 Dynamixel tick)
 
 
 @dataclass(frozen=True)
@@ -64,6 +75,7 @@ class Result:
     p90_us: float
     cycles: int
     wire: tuple[Wire, ...]
+    frames: str = ""  # what was counted on the bus, when it was
 
 
 def dynamixel_cycle_bytes(ticks: int = 2048) -> dict[str, int]:
@@ -97,12 +109,52 @@ def can_frame_bits(dlc: int, worst_case_stuffing: bool) -> int:
 
 
 def can_wire() -> tuple[Wire, ...]:
+    """The static model: 6 TPDOs in and 2 RPDOs out per cycle."""
     n = sum(frames for _, frames, _ in CAN_FRAMES)
     out = []
     for worst, what in ((False, "no stuffing"), (True, "worst-case stuffing")):
         bits = sum(frames * can_frame_bits(dlc, worst) for _, frames, dlc in CAN_FRAMES)
-        out.append(Wire(f"CAN 1 Mbit/s, {n} frames, {what}", bits, CAN_BITRATE))
+        out.append(Wire(f"model: 6 TPDO + 2 RPDO, {what}", bits, CAN_BITRATE))
     return tuple(out)
+
+
+class FrameTally:
+    """Counts the frames sent on a python-can bus, by DLC (wraps the bus's `send`)."""
+
+    def __init__(self, bus: Any) -> None:
+        self.by_dlc: Counter[int] = Counter()
+        send = bus.send
+
+        def counted(msg: Any, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            self.by_dlc[len(msg.data)] += 1
+
+        bus.send = counted
+
+    def reset(self) -> None:
+        self.by_dlc.clear()
+
+    @property
+    def frames(self) -> int:
+        return sum(self.by_dlc.values())
+
+    def bits(self, worst_case_stuffing: bool) -> int:
+        return sum(n * can_frame_bits(dlc, worst_case_stuffing) for dlc, n in self.by_dlc.items())
+
+
+def can_wire_measured(host: FrameTally, drives: FrameTally, cycles: int) -> tuple[tuple[Wire, ...], str]:
+    """Wire time per cycle of the frames that really went on the bus, both directions."""
+    out = []
+    n = (host.frames + drives.frames) / cycles
+    for worst, what in ((False, "no stuffing"), (True, "worst-case stuffing")):
+        bits = (host.bits(worst) + drives.bits(worst)) / cycles
+        out.append(Wire(f"CAN 1 Mbit/s, {n:.1f} frames counted, {what}", round(bits), CAN_BITRATE))
+    def dlcs(tally: FrameTally) -> str:
+        return "/".join(str(d) for d in sorted(tally.by_dlc))
+
+    counted = (f"{host.frames / cycles:.2f} out (DLC {dlcs(host)}), "
+               f"{drives.frames / cycles:.2f} in (DLC {dlcs(drives)}) per cycle, over {cycles} cycles")
+    return tuple(out) + can_wire(), counted
 
 
 def wire_for(backend: str) -> tuple[Wire, ...]:
@@ -113,32 +165,53 @@ def wire_for(backend: str) -> tuple[Wire, ...]:
     return ()
 
 
+def set_points(start: np.ndarray) -> list[np.ndarray]:
+    """Two set-points either side of `start`, so consecutive cycles always differ."""
+    swing = math.radians(SWING_DEG)
+    return [start + swing, start - swing]
+
+
 def measure(backend: str, cycles: int) -> Result:
     cfg = load(None, {"backend": backend})
     with open_robot(backend, robot_spec(cfg), backend_options(cfg)) as robot:
         robot.arm.configure()
         robot.arm.activate()
         arm = robot.arm.arm  # the backend's Arm, under the safety layer
+        targets = set_points(arm.read().positions)
+        tallies = None
+        if backend == "can-emu":
+            bridge = robot.extras["bridge"]
+            tallies = FrameTally(bridge.host_bus.bus), FrameTally(bridge.drive_bus.bus)
+        k = 0
 
         def cycle() -> None:
-            arm.command(arm.read().positions)
+            nonlocal k
+            arm.read()
+            arm.command(targets[k % 2])
+            k += 1
 
         for _ in range(WARM_UP):
             cycle()
+        for tally in tallies or ():
+            tally.reset()
         times = []
         for _ in range(cycles):
             t0 = time.perf_counter()
             cycle()
             times.append(time.perf_counter() - t0)
     times.sort()
+    wire, frames = wire_for(backend), ""
+    if tallies is not None:
+        wire, frames = can_wire_measured(*tallies, cycles)
     return Result(backend, 1e6 * statistics.median(times), 1e6 * times[int(0.9 * (len(times) - 1))],
-                  cycles, wire_for(backend))
+                  cycles, wire, frames)
 
 
 def report(results: list[Result]) -> None:
     console = Console(width=140)
     cycles = results[0].cycles
-    table = Table(title=f"one control cycle (inner Arm read + command), wall us, median of {cycles}")
+    table = Table(title=f"one control cycle (inner Arm read + command of a moving set-point), wall us, "
+                        f"median of {cycles}")
     for column in ("backend", "median us", "p90 us", "/ sim", "bus on the wire", "wire us",
                    "measured / wire"):
         table.add_column(column, justify="right")
@@ -159,7 +232,10 @@ def report(results: list[Result]) -> None:
     frames = "; ".join(
         f"{what}: {n} x DLC {dlc} = {can_frame_bits(dlc, False)} bits/frame, "
         f"{can_frame_bits(dlc, True)} with worst-case stuffing" for what, n, dlc in CAN_FRAMES)
-    console.print(f"CAN frames per cycle: {frames}")
+    console.print(f"CAN frames per cycle, static model: {frames}")
+    for r in results:
+        if r.frames:
+            console.print(f"{r.backend} frames counted on the bus: {r.frames}")
     console.print("emulated backends: the simulation steps only when the clock sleeps, so these "
                   "cycles exercise the protocol path, not physics")
     console.print(f"numpy {np.__version__}")
