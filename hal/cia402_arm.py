@@ -79,6 +79,7 @@ class Cia402Arm(Arm):
         name: str | None = None,
         heartbeat_clock: Callable[[], float] | None = None,
         host_heartbeat: str = "thread",
+        identity_channel: str | None = None,
     ) -> None:
         self.bus_name = f"CAN bus {interface or 'default interface'} channel {channel or 'default'}"
         super().__init__(spec, clock, name or f"cia402-arm {interface or ''}:{channel or ''}")
@@ -105,6 +106,8 @@ class Cia402Arm(Arm):
         self._bus = bus
         self._timeouts = dict(timeouts or {})
         self._host_heartbeat = host_heartbeat
+        self._identity_channel = identity_channel  # an emulator's channel may change every run
+        self._drive_identity: dict[int, dict[str, int]] = {}
         self._heartbeat_clock = heartbeat_clock or time.monotonic
         self.client: Cia402Client | None = None
         self._fault: DeviceFault | None = None
@@ -122,6 +125,47 @@ class Cia402Arm(Arm):
         """What configure writes into each node's 0x607D."""
         return {j.node_id: j.limits_counts for j in self.joints}
 
+    def identity(self) -> dict[str, str]:
+        """The bus (python-can interface and channel, as given or as python-can's config
+        resolves them), the node ids, and each drive's identity object 0x1018 (vendor,
+        product, revision, serial), read at configuration (or now, before that)."""
+        if any(j.node_id not in self._drive_identity for j in self.joints):
+            if self.client is not None and self.client.connected:
+                self._read_identities(self.client)
+            else:
+                # Never beats: a drive that still has a consumer time set must not start
+                # supervising a host that is gone again in a moment.
+                client = Cia402Client(self.joints, bus=self._bus, timeouts=self._timeouts,
+                                      host_heartbeat="manual", **self._bus_kwargs)
+                try:
+                    with self._faults("connect"):
+                        client.connect()
+                    self._read_identities(client)
+                finally:
+                    client.close()
+        interface, channel = self._bus_names()
+        out = {"arm": "cia402", "arm.interface": interface, "arm.channel": channel,
+               "arm.node_ids": ",".join(str(n) for n in self.node_ids)}
+        for nid in self.node_ids:
+            out[f"arm.node{nid}"] = " ".join(f"{k}=0x{v:08X}" for k, v in self._drive_identity[nid].items())
+        return out
+
+    def _bus_names(self) -> tuple[str, str]:
+        given = {k: v for k, v in self._bus_kwargs.items() if k in ("interface", "channel")}
+        if len(given) < 2:
+            try:
+                resolved = can.util.load_config(config=dict(given))
+                given = {"interface": resolved.get("interface"), "channel": resolved.get("channel"), **given}
+            except can.CanError:
+                pass
+        channel = self._identity_channel or given.get("channel")
+        return str(given.get("interface") or "default"), str(channel if channel is not None else "default")
+
+    def _read_identities(self, client: Cia402Client) -> None:
+        for joint in self.joints:
+            with self._faults("read of the identity object (0x1018)", joint.node_id):
+                self._drive_identity[joint.node_id] = client.identity(joint.name)
+
     # --- lifecycle hooks --------------------------------------------------------------------
 
     def _on_configure(self) -> None:
@@ -138,6 +182,7 @@ class Cia402Arm(Arm):
                 with self._faults(f"NMT start-up and configuration of node {joint.node_id}",
                                   joint.node_id):
                     self.client.bring_up(joint.name, enable=False)
+            self._read_identities(self.client)
             self._read_positions()
         except Exception:
             self._close_client()

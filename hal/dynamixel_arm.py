@@ -30,6 +30,7 @@ from firmware_iface.dynamixel import (
     DynamixelError,
     HardwareAlert,
     ModelSpec,
+    PingResult,
     ResponseTimeout,
     StatusError,
     TransientError,
@@ -103,9 +104,11 @@ class DynamixelArm(Arm):
         clock: Clock | None = None,
         name: str | None = None,
         open_port: Callable[..., Any] = serial.serial_for_url,
+        identity_port: str | None = None,
     ) -> None:
         super().__init__(spec, clock, name or f"dynamixel-arm {url}")
         self.url = url
+        self.identity_port = identity_port or url  # an emulator's pty changes every run
         self.model = model
         self.held_names = tuple(spec.held)
         self.all_names = tuple(spec.joint_names) + self.held_names
@@ -137,6 +140,7 @@ class DynamixelArm(Arm):
         self.limit_ticks: dict[int, tuple[int, int]] = {}
         self.counters = FaultCounters()
         self._last_stats = ClientStats()
+        self._pinged: dict[int, PingResult] = {}
         self._present: dict[int, int] = {}
         self._goal: dict[int, int] = {}
         self._stall: dict[int, tuple[float, int]] = {}
@@ -157,9 +161,31 @@ class DynamixelArm(Arm):
 
     # --- lifecycle hooks --------------------------------------------------------------------
 
-    def _on_configure(self) -> None:
+    def identity(self) -> dict[str, str]:
+        """Port (as given), baud rate, servo ids, and each servo's model number and firmware
+        version, pinged at configuration (or now, on a port opened for it, before that)."""
+        if any(i not in self._pinged for i in self.ids):
+            if self.client is not None:
+                self._ping_all(self.client)
+            else:
+                client = self._open_client()
+                try:
+                    self._ping_all(client)
+                finally:
+                    client.close()
+        pinged = [self._pinged[i] for i in self.ids]
+        return {
+            "arm": f"dynamixel {self.model.name}",
+            "arm.port": self.identity_port,
+            "arm.baudrate": str(self._baudrate),
+            "arm.ids": ",".join(str(i) for i in self.ids),
+            "arm.models": ",".join(str(p.model_number) for p in pinged),
+            "arm.firmware": ",".join(str(p.firmware_version) for p in pinged),
+        }
+
+    def _open_client(self) -> DynamixelClient:
         try:
-            self.client = DynamixelClient(
+            return DynamixelClient(
                 self.url,
                 baudrate=self._baudrate,
                 timeout_s=self._timeout_s,
@@ -169,10 +195,21 @@ class DynamixelArm(Arm):
             )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceFault(self.device_name, f"cannot open serial port {self.url}: {exc}") from None
+
+    def _ping_all(self, client: DynamixelClient) -> None:
+        for cal in self.calibration:
+            try:
+                self._pinged[cal.id] = client.ping(cal.id)
+            except (DynamixelError, serial.SerialException, OSError) as exc:
+                raise DeviceFault(self.device_name, f"servo id {cal.id} on {self.url}: ping failed: {exc}") from exc
+
+    def _on_configure(self) -> None:
+        self.client = self._open_client()
         try:
             for cal in self.calibration:
                 with self._faults(cal.id, "ping"):
                     found = self.client.ping(cal.id)
+                self._pinged[cal.id] = found
                 if found.model_number != self.model.model_number:
                     raise DeviceFault(
                         self.device_name,

@@ -67,7 +67,12 @@ class FileCamera(Camera):
         self._t0: float | None = None
         self._ended = False
 
+    def identity(self) -> dict[str, str]:
+        """The recording, by its path as configured."""
+        return {"camera": "file", "camera.path": self.path}
+
     # ------------------------------------------------------------------ opening
+
     def _resolve(self) -> None:
         path = self.path
         if any(ch in path for ch in "*?["):

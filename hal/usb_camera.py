@@ -57,8 +57,20 @@ def fourcc_text(code: float) -> str:
     return "".join(chr((value >> (8 * i)) & 0xFF) for i in range(4))
 
 
+def _read_text(path: str) -> str | None:
+    try:
+        with open(path, encoding="ascii", errors="replace") as f:
+            return f.read().strip() or None
+    except OSError:
+        return None
+
+
 class UsbCamera(Camera):
     """A V4L2 camera with a reader thread, read-back settings and reconnection."""
+
+    # Where udev's stable names and the kernel's device tree are (tests point them elsewhere).
+    BY_ID_DIR = "/dev/v4l/by-id"
+    SYSFS_V4L = "/sys/class/video4linux"
 
     def __init__(
         self,
@@ -116,6 +128,34 @@ class UsbCamera(Camera):
         self._last_open_error: str | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+
+    def identity(self) -> dict[str, str]:
+        """The device as configured, the stable /dev/v4l/by-id name that points at the same
+        node (if udev made one), and the USB vendor:product and serial number from sysfs when
+        readable. Never /dev/videoN alone: that number changes across reboots."""
+        out = {"camera": "usb", "camera.device": str(self.device)}
+        _, real = self._target()
+        try:
+            names = sorted(os.listdir(self.BY_ID_DIR))
+        except OSError:
+            names = []
+        for name in names:
+            link = os.path.join(self.BY_ID_DIR, name)
+            if os.path.realpath(link) == real:
+                out["camera.by_id"] = link
+                break
+        # /sys/class/video4linux/videoN/device is the USB interface; its device is above it.
+        here = os.path.realpath(os.path.join(self.SYSFS_V4L, os.path.basename(real), "device"))
+        for _ in range(3):
+            vendor = _read_text(os.path.join(here, "idVendor"))
+            if vendor is not None:
+                out["camera.usb_id"] = f"{vendor}:{_read_text(os.path.join(here, 'idProduct')) or '?'}"
+                serial = _read_text(os.path.join(here, "serial"))
+                if serial is not None:
+                    out["camera.serial"] = serial
+                break
+            here = os.path.dirname(here)
+        return out
 
     # ------------------------------------------------------------------ opening
     def _target(self) -> tuple[int | str, str]:

@@ -219,7 +219,8 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
         arm_kwargs["timeouts"]["POLL_INTERVAL"] = 0.0002  # replies come within microseconds here
         arm = Cia402Arm(spec.arm, interface="virtual", channel=channel, bus=host_bus.bus,
                         clock=clock, name=f"can-emu-arm virtual:{channel}",
-                        host_heartbeat="manual", heartbeat_clock=clock.now, **arm_kwargs)
+                        host_heartbeat="manual", heartbeat_clock=clock.now,
+                        identity_channel="emulated", **arm_kwargs)
         active, held = world.arm.read()
         values = [*active, *(held[j.name] for j in arm.joints[len(active):])]
         # Automatic 402 transitions settle on frames too: between simulation steps no tick comes.

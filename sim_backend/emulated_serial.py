@@ -170,6 +170,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             emulator.port,
             open_port=frames.open,
             name=f"serial-emu-arm {emulator.port}",
+            identity_port="emulated",
             **chain.arm_kwargs(),
         )
         bridge = ServoBridge(world, emulator, dynamixel.calibration, frames)

@@ -602,6 +602,22 @@ class Cia402Client:
             return list(self._by_id)
         return [self._joint(n).node_id for n in names]
 
+    IDENTITY_FIELDS = ("vendor", "product", "revision", "serial")  # 0x1018 sub-indices 1-4
+
+    def identity(self, name: str) -> dict[str, int]:
+        """The drive's identity object 0x1018 (vendor id, product code, revision, serial
+        number), over SDO; works from PRE-OPERATIONAL on. A sub-index the drive does not
+        have is left out."""
+        nid = self._joint(name).node_id
+        found = {}
+        for sub, what in enumerate(self.IDENTITY_FIELDS, start=1):
+            try:
+                found[what] = self._read(nid, 0x1018, sub)
+            except Cia402SdoError as exc:
+                if isinstance(exc, Cia402SdoTimeoutError):
+                    raise
+        return found
+
     def read(self) -> dict[str, float]:
         """Every joint's position in radians."""
         self.check()

@@ -83,9 +83,9 @@ class _DriveNode(canopen.LocalNode):
 
 
 class EmulatedDrive:
-    """One emulated drive. Its knobs are ``faults`` (a ``DriveFaults``), ``inject_fault`` and
-    ``force_state``; what it saw is in ``received_targets``, ``clamped_targets``, ``emcy_sent``
-    and ``rejected_frames``."""
+    """One emulated drive. Its knobs are ``faults`` (a ``DriveFaults``), ``inject_fault``,
+    ``force_state`` and ``serial_number`` (0x1018:4, the node id unless set); what it saw is
+    in ``received_targets``, ``clamped_targets``, ``emcy_sent`` and ``rejected_frames``."""
 
     def __init__(self, node_id: int, network: canopen.Network, clock: Clock,
                  faults: DriveFaults, initial_position: int = 0) -> None:
@@ -111,6 +111,7 @@ class EmulatedDrive:
         self.limit_active = False
         self.following_error = False
 
+        self.serial_number = node_id  # 0x1018:4, a knob: another drive, another serial
         self.received_targets: list[int] = []
         self.clamped_targets: list[tuple[int, int]] = []  # (received, applied)
         self.emcy_sent: list[int] = []
@@ -161,6 +162,8 @@ class EmulatedDrive:
         live = {0x6041: lambda: self.statusword, 0x6064: lambda: self.position_actual,
                 0x6061: lambda: self.mode, 0x603F: lambda: self.error_code,
                 0x1001: lambda: self.error_register}
+        if (index, subindex) == (0x1018, 4):
+            return self.serial_number
         return live[index]() if index in live else None
 
     def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:

@@ -210,3 +210,30 @@ def test_open_arm_runs_the_real_arm_with_a_wall_clock_watchdog():
         arm.move_to(here + math.radians(2.0), timeout=2.0)
         arm.close()
         assert all(emulator[n].state == State.SWITCH_ON_DISABLED for n in IDS)
+
+
+def test_identity_names_bus_nodes_and_each_drives_identity_object(drives):
+    emulator, arm, safe, channel = drives
+    before = arm.identity()  # read over a connection opened for it
+    assert {k: before[k] for k in ("arm", "arm.interface", "arm.channel", "arm.node_ids")} == {
+        "arm": "cia402", "arm.interface": "virtual", "arm.channel": channel, "arm.node_ids": "1,2,3,4,5,6"}
+    assert before["arm.node2"] == "vendor=0x00000000 product=0x00000402 revision=0x00010000 serial=0x00000002"
+    safe.configure()
+    assert safe.identity() == before
+    emulator[2].serial_number = 0xBEEF  # another drive on node 2
+    other = Cia402Arm(SPEC, interface="virtual", channel=channel, node_ids=IDS, scalings=SCALINGS)
+    changed = other.identity()
+    assert {k for k in before if changed[k] != before[k]} == {"arm.node2"}
+    assert changed["arm.node2"].endswith("serial=0x0000BEEF")
+
+
+def test_can_emu_identity_is_stable_across_runs():
+    from tests.pointing.run_helpers import open_backend_named
+
+    seen = []
+    for _ in range(2):
+        with open_backend_named("can-emu") as robot:
+            robot.arm.configure()
+            seen.append(robot.identity())
+    assert seen[0] == seen[1] and seen[0]["arm.channel"] == "emulated" and seen[0]["backend"] == "can-emu"
+    assert len({seen[0][f"arm.node{n}"] for n in IDS}) == 6  # six drives, six serial numbers

@@ -332,3 +332,44 @@ def test_open_arm_runs_the_real_arm_with_a_wall_clock_watchdog():
         assert all(emulator.servo(i).get("torque_enable") == 0 for i in IDS)
     finally:
         emulator.close()
+
+
+def test_identity_names_port_ids_models_and_firmware_the_same_before_and_after_configure():
+    clock = ManualClock()
+    emulator, arm = make(clock)
+    other = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS, directions=DIRECTIONS,
+                         timeout_s=0.05, clock=clock)
+    try:
+        before = arm.identity()  # pinged on a port opened for it
+        assert before == {
+            "arm": "dynamixel XM430-W350", "arm.port": emulator.port, "arm.baudrate": "57600",
+            "arm.ids": "1,2,3,4,5,6", "arm.models": ",".join(["1020"] * 6),
+            "arm.firmware": ",".join([str(emulator.servo(1).get("firmware_version"))] * 6),
+        }
+        arm.configure()
+        assert arm.identity() == before == other.identity()
+        emulator.servo(3)._set("firmware_version", emulator.servo(3).get("firmware_version") + 1)
+        changed = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS,
+                               directions=DIRECTIONS, timeout_s=0.05, clock=clock).identity()
+        assert changed["arm.firmware"] != before["arm.firmware"]
+        assert {k for k in before if changed[k] != before[k]} == {"arm.firmware"}
+    finally:
+        arm.close()
+        emulator.close()
+
+
+def test_identity_of_an_absent_chain_is_a_device_fault_naming_the_port(tmp_path):
+    arm = DynamixelArm(SPEC, str(tmp_path / "no-such-port"), ids=IDS, timeout_s=0.02)
+    with pytest.raises(DeviceFault, match="no-such-port"):
+        arm.identity()
+
+
+def test_serial_emu_identity_is_stable_across_runs():
+    from tests.pointing.run_helpers import open_backend_named
+
+    seen = []
+    for _ in range(2):
+        with open_backend_named("serial-emu") as robot:
+            seen.append(robot.identity())
+            assert robot.extras["emulator"].port not in seen[-1].values()
+    assert seen[0] == seen[1] and seen[0]["arm.port"] == "emulated" and seen[0]["backend"] == "serial-emu"

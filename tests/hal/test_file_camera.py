@@ -176,3 +176,7 @@ def test_missing_and_unreadable_files_refused(tmp_path):
 def test_read_before_configure_refused(video):
     with pytest.raises(LifecycleError):
         FileCamera(SPEC, video).read()
+
+
+def test_identity_is_the_path(video):
+    assert FileCamera(SPEC, video).identity() == {"camera": "file", "camera.path": video}

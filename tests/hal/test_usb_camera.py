@@ -329,3 +329,44 @@ def test_real_usb_camera():
         assert s["properties"]["width"]["actual"] == 640
     finally:
         cam.close()
+
+
+def _udev_tree(root, serial: str, node: str = "video7") -> str:
+    """A device node, its /dev/v4l/by-id link and its sysfs entry, under `root`; returns the link."""
+    (root / "dev" / "v4l" / "by-id").mkdir(parents=True)
+    (root / "dev" / node).write_text("")
+    link = root / "dev" / "v4l" / "by-id" / f"usb-ACME_Cam_{serial}-video-index0"
+    link.symlink_to(root / "dev" / node)
+    usb = root / "sys" / "devices" / "usb1" / "1-2"
+    (usb / "1-2:1.0").mkdir(parents=True)
+    for name, value in (("idVendor", "046d"), ("idProduct", "0825"), ("serial", serial)):
+        (usb / name).write_text(value + "\n")
+    (root / "sys" / "class" / "video4linux" / node).mkdir(parents=True)
+    (root / "sys" / "class" / "video4linux" / node / "device").symlink_to(usb / "1-2:1.0")
+    return str(link)
+
+
+def _point_at(monkeypatch, root) -> None:
+    monkeypatch.setattr(UsbCamera, "BY_ID_DIR", str(root / "dev" / "v4l" / "by-id"))
+    monkeypatch.setattr(UsbCamera, "SYSFS_V4L", str(root / "sys" / "class" / "video4linux"))
+
+
+def test_identity_is_the_configured_path_its_by_id_name_and_the_usb_serial(tmp_path, monkeypatch):
+    link = _udev_tree(tmp_path, "ABC123")
+    _point_at(monkeypatch, tmp_path)
+    expected = {"camera": "usb", "camera.by_id": link, "camera.usb_id": "046d:0825", "camera.serial": "ABC123"}
+    assert UsbCamera(SPEC, link).identity() == {**expected, "camera.device": link}
+    # Named by its node, the same camera is still found by its stable name and serial.
+    node = str(tmp_path / "dev" / "video7")
+    assert UsbCamera(SPEC, node).identity() == {**expected, "camera.device": node}
+
+
+def test_identity_tells_two_cameras_apart_and_needs_no_sysfs(tmp_path, monkeypatch):
+    first = UsbCamera(SPEC, _udev_tree(tmp_path / "a", "ABC123"))
+    _point_at(monkeypatch, tmp_path / "a")
+    one = first.identity()
+    _point_at(monkeypatch, tmp_path / "b")
+    other = UsbCamera(SPEC, _udev_tree(tmp_path / "b", "XYZ789")).identity()
+    assert one["camera.serial"] != other["camera.serial"] and one["camera.by_id"] != other["camera.by_id"]
+    _point_at(monkeypatch, tmp_path / "nowhere")
+    assert UsbCamera(SPEC, "/dev/video9").identity() == {"camera": "usb", "camera.device": "/dev/video9"}
