@@ -88,6 +88,7 @@ def main(args: argparse.Namespace) -> int:
         frame_path, overlay_path = args.out / "frame.png", args.out / "overlay.png"
         _png(frame_path, frame.image)
         _png(overlay_path, overlay(frame.image, detections))
+        report["joints_deg"] = [round(float(v), 3) for v in np.degrees(robot.arm.read().positions)]
         report["frame"] = str(frame_path)
         report["overlay"] = str(overlay_path)
     finally:
@@ -103,5 +104,6 @@ def main(args: argparse.Namespace) -> int:
             if entry["detected_px"] is not None:
                 line += f"  off by {math.dist(entry['detected_px'], entry['true_px']):.2f} px"
         print(line)
+    print(f"joints: J1 {report['joints_deg'][0]} deg, J2 {report['joints_deg'][1]} deg")
     print(f" frame: {frame_path}\noverlay: {overlay_path}")
     return 0

@@ -34,6 +34,9 @@ def test_answers_typed_at_the_terminal_end_up_in_the_file(tmp_path: Path) -> Non
     _answer(child, "Adjust which range?", "object")
     _answer(child, "object: hue lower, upper", "320 341 0.3")  # three numbers: refused, asked again
     child.expect_exact("give four numbers")
+    _answer(child, "object: hue lower, upper", "100 140 0.3 0.4")  # green: finds nothing
+    child.expect_exact("finds no region")
+    _answer(child, "Adjust which range?", "object")  # not offered for acceptance: asked again
     _answer(child, "object: hue lower, upper", "320 341 0.3 0.4")
     _answer(child, "Accept these ranges?", "")
     _answer(child, "Run it, or skip it", "run")

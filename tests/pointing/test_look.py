@@ -30,7 +30,9 @@ def test_look_json_on_the_default_sim(tmp_path):
 def test_look_with_a_pose_and_an_object(tmp_path):
     done = pointing("look", "--json", "--pose", "60", "150", "--object", "0.30", "0.35", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr
-    _check(json.loads(done.stdout))
+    report = json.loads(done.stdout)
+    _check(report)
+    assert math.dist(report["joints_deg"], [60.0, 150.0]) <= 0.5  # what the arm reads, to set zero offsets by
 
 
 def test_look_reports_a_clipped_pose_in_plain_text(tmp_path):
@@ -38,3 +40,4 @@ def test_look_reports_a_clipped_pose_in_plain_text(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "pose clipped: j1 10.00 deg below limit 30.00 deg" in done.stdout
     assert "off by" in done.stdout
+    assert "joints: J1 30.0" in done.stdout
