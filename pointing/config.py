@@ -215,8 +215,8 @@ class LearnerConfig(Strict):
     rehearsal_per_pattern: int = Field(
         1, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
     )
-    gesture_noise_deg: float = Field(
-        0.0, ge=0.0, le=30.0, description="motor variability of the first gesture of a pointing episode, deg per joint (ours)"
+    rehearsal_nearest: int = Field(
+        0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
     )
     checkpoint_every: int = Field(100, ge=1, description="checkpoint every this many stimuli, and at every stage boundary")
     input_box_px: list[float] = Field(
@@ -361,5 +361,10 @@ def _pop_backend_sections(data: dict[str, Any], source: str) -> dict[str, dict[s
 
 
 def config_hash(config: Config) -> str:
-    canonical = json.dumps(as_dict(config), sort_keys=True, separators=(",", ":"))
+    """Hash of what the config sets away from the defaults: a later version that adds a key
+    with a default that keeps the old behaviour leaves the hashes of old runs as they were,
+    so they can still be resumed and evaluated."""
+    data = config.model_dump(mode="json", exclude_defaults=True)
+    data.update(config._backend_sections)
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()

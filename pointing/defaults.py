@@ -42,6 +42,9 @@ def _section(model: pydantic.BaseModel, name: str, lines: list[str]) -> None:
             lines.extend(_value(k, v) for k, v in value.items())
             continue
         comment = f"  # {field.description}" if field.description else ""
+        if value is None:  # TOML has no null: an unset option is shown commented out
+            lines.append(f"# {key} = (unset){comment}")
+            continue
         lines.append(_value(key, value) + comment)
     for key, sub in tables:
         _section(sub, f"{name}.{key}" if name else key, lines)

@@ -48,7 +48,7 @@ class LearnerParams:
     babbling_novelty: str = "error"  # "error": ||e|| > e1 is novel; "grew": only growth is
     capture_retries: int = 3
     trajectories_kept: int = 30
-    gesture_noise: float = 0.0  # rad, standard deviation per joint
+    rehearsal_nearest: int = 0
 
 
 @dataclass
@@ -59,6 +59,19 @@ class Learner:
     policy: AttemptPolicy
     habituation: Habituation
     saturation: Saturation
+
+
+def rehearsal_index(reaching: list[dict[str, Any]], near_px: np.ndarray | None, nearest: int,
+                    rng: np.random.Generator) -> int:
+    """Which hand-eye sample to rehearse beside a pointing sample at `near_px`: with
+    `nearest` = k > 0, one of the k samples seen nearest to it in the image, else any. The
+    EKF disturbs most the units that pointing shares with the edge of reach, so that edge is
+    what needs rehearsing (ours)."""
+    if nearest <= 0 or near_px is None:
+        return int(rng.integers(len(reaching)))
+    hands = np.array([r["hand_px"] for r in reaching], dtype=float)
+    order = np.argsort(np.hypot(*(hands - np.asarray(near_px, dtype=float)).T), kind="stable")
+    return int(order[int(rng.integers(min(nearest, len(order))))])
 
 
 class Experiment:
@@ -165,7 +178,7 @@ class Experiment:
         if state.target_px is None:
             sight = self.eyes.find_object("at the start of a pointing episode")
             target, start_px = sight.object_px, sight.hand_px
-            goal, kind = self._gesture(target), "mran"
+            goal, kind = self.learner.sensorimotor.predict(target), "mran"
         else:
             target = np.array(state.target_px)
             here = self.eyes.look()
@@ -201,19 +214,6 @@ class Experiment:
             self._transition(Event.GAVE_UP)
             return
         self._stimulus(1.0)
-
-    def _gesture(self, target: np.ndarray) -> np.ndarray:
-        """The map's gesture for the object, varied a little as every motor act is (ours).
-
-        Without the variation the learner confirms its own error: a pattern is stored as soon
-        as the demonstrator sees pointing, i.e. at the first pose inside the acceptance
-        window, and once the map's gesture lands inside it, that same gesture is stored again.
-        Acts varied around the map's output are selected by the reaction symmetrically, so
-        the stored patterns drift to the window's centre instead of staying at its edge."""
-        goal = self.learner.sensorimotor.predict(target)
-        if self.params.gesture_noise > 0.0:
-            goal = goal + self.rng.normal(0.0, self.params.gesture_noise, goal.shape)
-        return goal
 
     # --- stage (e): the demonstrator moved the object; capture it and learn the pattern ------
     def _capture(self) -> None:
@@ -258,15 +258,16 @@ class Experiment:
                 pattern = memory[int(index)]
                 joints = np.array(pattern["joints"])
                 self._train(np.array(pattern["target_px"]), joints, grow=replay == 0 and index == newest)
-                self._rehearse()
+                self._rehearse(np.array(pattern["target_px"]))
                 for point in self._along_the_pointing_line(pattern):
                     self._train(point, joints, grow=False)
-                    self._rehearse()
+                    self._rehearse(point)
 
-    def _rehearse(self) -> None:
+    def _rehearse(self, near_px: np.ndarray | None = None) -> None:
         reaching = self.state.reach_memory
-        for _ in range(self.params.rehearsal_per_pattern if reaching else 0):
-            sample = reaching[int(self.rng.integers(len(reaching)))]
+        for i in range(self.params.rehearsal_per_pattern if reaching else 0):
+            k = self.params.rehearsal_nearest if (near_px is not None and i == 0) else 0
+            sample = reaching[rehearsal_index(reaching, near_px, k, self.rng)]
             self._train(np.array(sample["hand_px"]), np.array(sample["joints"]), grow=False)
 
     def _along_the_pointing_line(self, pattern: dict[str, Any]) -> list[np.ndarray]:

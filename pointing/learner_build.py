@@ -45,7 +45,7 @@ def learner_params(config: Config) -> LearnerParams:
         cover_threshold_px=config.vision.cover_threshold_px,
         rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
         rest_radius_px=config.rest.radius_px,
-        gesture_noise=math.radians(ln.gesture_noise_deg),
+        rehearsal_nearest=ln.rehearsal_nearest,
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -43,6 +44,9 @@ class ScriptedDemonstrator(Demonstrator):
         self.world = world
         self.options = options
         self.rng = np.random.default_rng([spec.seed, STREAM])
+        tolerance = options.reaction_tolerance_deg
+        self.reaction = spec.pointing if tolerance is None else dataclasses.replace(
+            spec.pointing, angle_tolerance=math.radians(tolerance))
         self.last_placement: Placement | None = None
         self.last_target: np.ndarray | None = None  # where the object was put last
         self.last_pose: np.ndarray | None = None  # the pointing pose an out-of-reach one is for
@@ -70,7 +74,7 @@ class ScriptedDemonstrator(Demonstrator):
 
     def watch(self, state: JointState) -> bool:
         obj = self.world.object_xy()
-        if obj is None or not self.spec.pointing.points_at(state.positions, obj):
+        if obj is None or not self.reaction.points_at(state.positions, obj):
             return False
         # A person hands the object over: beside the hand, within reach and in plain view,
         # so the robot must find it again by vision and capture it.

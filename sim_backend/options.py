@@ -20,6 +20,11 @@ class Options(Strict):
         (0.03, 0.09), description="out-of-reach objects lie this far beyond the straight arm's hand, m (ours)"
     )
 
+    reaction_tolerance_deg: float | None = Field(
+        None, gt=0.0, le=45.0,
+        description="the scripted demonstrator reacts when the angle at the eye is within this; unset = pointing.angle_tolerance_deg (ours)",
+    )
+
     @field_validator("out_of_reach_m")
     @classmethod
     def _band(cls, v: tuple[float, float]) -> tuple[float, float]:

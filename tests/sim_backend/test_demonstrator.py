@@ -130,3 +130,27 @@ def robot_options():
     from pointing.config import backend_options, load
 
     return backend_options(load(None))
+
+
+def test_a_stricter_demonstrator_waits_for_a_clearer_gesture(world: SimWorld) -> None:
+    """`[sim] reaction_tolerance_deg`: the person reacts to a gesture that plainly points,
+    while the success metric keeps `pointing.angle_tolerance_deg`."""
+    spec, options = build({"seed": 4})
+    strict = ScriptedDemonstrator(spec, world, options.model_copy(update={"reaction_tolerance_deg": 1.0}))
+    criterion = spec.pointing
+    strict.place(Placement.OUT_OF_REACH)
+    target, pose = world.object_xy().copy(), strict.last_pose
+    # Turn the shoulder until the gesture is 2 deg off at the eye: pointing by the metric.
+    step = math.radians(0.05)
+    off = pose.copy()
+    while criterion.angle_error(off, target) < math.radians(2.0):
+        off = off + np.array([step, 0.0])
+    assert criterion.points_at(off, target)
+
+    class Seen:
+        def __init__(self, q: np.ndarray) -> None:
+            self.positions = q
+
+    assert strict.watch(Seen(off)) is False
+    np.testing.assert_array_equal(world.object_xy(), target)
+    assert strict.watch(Seen(pose)) is True
