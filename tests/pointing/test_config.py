@@ -95,3 +95,15 @@ def test_design_keys_and_units_are_where_design_md_says(tmp_path):
     assert spec.arm.limits[0].lower == pytest.approx(0.349066, rel=1e-5)
     assert spec.pointing.eye_offset == 0.40
     assert (spec.camera.width, spec.camera.height) == (320, 240)
+
+
+def test_hash_covers_only_what_differs_from_the_defaults(tmp_path) -> None:
+    """A key added later with a default that keeps the old behaviour must not orphan old runs."""
+    from pointing.config import config_hash
+
+    explicit = tmp_path / "explicit.toml"
+    explicit.write_text("seed = 0\n[learner]\nepisodes = 30\n")
+    changed = tmp_path / "changed.toml"
+    changed.write_text("[learner]\nepisodes = 29\n")
+    assert config_hash(load(explicit)) == config_hash(load(None))
+    assert config_hash(load(changed)) != config_hash(load(None))
