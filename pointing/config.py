@@ -215,6 +215,9 @@ class LearnerConfig(Strict):
     rehearsal_per_pattern: int = Field(
         1, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
     )
+    at_limit_deg: float = Field(
+        0.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or beyond' (censored); 0 = off (ours)"
+    )
     rehearsal_nearest: int = Field(
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
     )

@@ -49,6 +49,7 @@ class LearnerParams:
     capture_retries: int = 3
     trajectories_kept: int = 30
     rehearsal_nearest: int = 0
+    at_limit: float = 0.0  # rad: a joint this near a limit is a censored target
 
 
 @dataclass
@@ -296,7 +297,7 @@ class Experiment:
         if remember:
             self.state.reach_memory.append({"hand_px": [float(v) for v in inputs_px],
                                             "joints": [float(v) for v in joints]})
-        fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, **options)
+        fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit, **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
         self.state.erms.append(float(fit.rms_window))

@@ -46,6 +46,7 @@ def learner_params(config: Config) -> LearnerParams:
         rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
         rest_radius_px=config.rest.radius_px,
         rehearsal_nearest=ln.rehearsal_nearest,
+        at_limit=math.radians(ln.at_limit_deg),
     )
 
 

@@ -42,14 +42,25 @@ class SensorimotorMap:
     def n_units(self) -> int:
         return self.mran.n_units_
 
-    def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, **options: object) -> FitResult:
+    def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
+                    **options: object) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
-        `options` go to `MRAN.partial_fit` (grow)."""
+        `options` go to `MRAN.partial_fit` (grow).
+
+        With `at_limit` > 0 (rad), a joint within that of one of its limits is taken as "at
+        the limit or beyond" (a censored target): an output already past that limit is not
+        pulled back, since the safety layer clips it to the limit anyway. A straight elbow
+        is the limit of J2, and this is what keeps pointing gestures straight (ours)."""
         q = np.asarray(joints_rad, dtype=float).reshape(-1)
         if q.size != self.outputs.lower.size:
             raise ValueError(f"expected {self.outputs.lower.size} joint values, got {q.size}")
-        return self.mran.partial_fit(self.inputs.transform(np.asarray(hand_px, dtype=float).reshape(-1)),
-                                     self.outputs.transform(q), **options)
+        x = self.inputs.transform(np.asarray(hand_px, dtype=float).reshape(-1))
+        y = self.outputs.transform(q)
+        if at_limit > 0.0 and self.mran.fitted_:
+            guess = self.mran.predict(x)
+            high, low = q >= self.outputs.upper - at_limit, q <= self.outputs.lower + at_limit
+            y = np.where(high, np.maximum(y, guess), np.where(low, np.minimum(y, guess), y))
+        return self.mran.partial_fit(x, y, **options)
 
     def predict(self, target_px: np.ndarray) -> np.ndarray:
         """Joints (rad) for one position (2,) -> (n_joints,) or a batch (n, 2) -> (n, n_joints),

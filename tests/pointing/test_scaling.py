@@ -204,3 +204,24 @@ def test_an_mran_file_is_not_a_sensorimotor_file(tmp_path) -> None:
     MRAN().save(tmp_path / "m.npz")
     with pytest.raises(ValueError, match="'format'"):
         SensorimotorMap.load(tmp_path / "m.npz")
+
+
+def test_a_joint_at_its_limit_trains_as_at_the_limit_or_beyond() -> None:
+    smap = babbled_map(100)
+    seen: list[np.ndarray] = []
+    fit = smap.mran.partial_fit
+    smap.mran.partial_fit = lambda x, y, **kw: (seen.append(np.array(y)), fit(x, y, **kw))[1]  # type: ignore[method-assign]
+    upper = np.array([hi for _, hi in LIMITS])
+    smap.mran.bias_[:] = [0.0, 0.5]  # the map's guess for J2 is now past its upper limit
+    x = hand_px(np.array([1.2, upper[1]]))
+    guess = smap.mran.predict(smap.inputs.transform(x))
+    assert guess[1] > 1.0
+    at_limit = np.array([1.2, upper[1] - math.radians(0.2)])
+    smap.partial_fit(x, at_limit, at_limit=math.radians(0.5))
+    assert seen[-1][1] == guess[1]  # not pulled back: the safety layer clips it to the limit
+    assert seen[-1][0] == smap.outputs.transform(at_limit)[0]  # J1 is nowhere near a limit
+    smap.partial_fit(x, at_limit)  # off: the plain target
+    assert seen[-1][1] == smap.outputs.transform(at_limit)[1]
+    inside = np.array([1.2, upper[1] - math.radians(3.0)])
+    smap.partial_fit(x, inside, at_limit=math.radians(0.5))
+    assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 3 deg inside is not at the limit
