@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from calibration.preview import save_png
+from hal.files import atomic_write_png
 from calibration.context import Context
 from calibration.schema import CameraCal
 
@@ -10,7 +10,7 @@ from calibration.schema import CameraCal
 def run(ctx: Context) -> dict[str, CameraCal]:
     frame = ctx.frame()
     height, width = frame.image.shape[:2]
-    path = save_png(ctx.previews / "camera.png", frame.image)
+    path = atomic_write_png(ctx.previews / "camera.png", frame.image)
     settings = {k: str(v) for k, v in ctx.robot.camera.settings().items()}
     ctx.answers.table(f"camera {ctx.robot.camera.device_name}", [
         ("frame", f"{width} x {height}, saved to {path}"),

@@ -49,7 +49,7 @@ def _devices(ctx: Context, cal: Calibration) -> list[Finding]:
 def _hues(ctx: Context, cal: Calibration) -> list[Finding]:
     if cal.hand is None and cal.object is None:
         return []
-    ctx.move_deg(_rest_pose(ctx, cal))
+    ctx.move_deg(ctx.rest_pose_deg())
     ctx.robot.demonstrator.place(Placement.IN_REACH)
     image = ctx.frame().image
     out = []
@@ -68,11 +68,8 @@ def _hues(ctx: Context, cal: Calibration) -> list[Finding]:
 def _limits(ctx: Context, cal: Calibration) -> list[Finding]:
     if cal.limits is None:
         return []
-    out = []
-    for name, (lo, hi), (hlo, hhi) in zip(("j1", "j2"), (cal.limits.j1_deg, cal.limits.j2_deg), ctx.hardware_limits_deg()):
-        ok = hlo - 1e-6 <= lo and hi <= hhi + 1e-6
-        out.append(Finding(f"limits {name}", f"[{lo:g}, {hi:g}] deg", f"arm allows [{hlo:g}, {hhi:g}] deg", ok))
-    return out
+    return [Finding(f"limits {name}", f"[{lo:g}, {hi:g}] deg", f"arm allows [{hlo:g}, {hhi:g}] deg", inside)
+            for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(ctx.hardware_limits_deg())]
 
 
 def _workspace(ctx: Context, cal: Calibration) -> list[Finding]:
@@ -109,7 +106,3 @@ def _rest(ctx: Context, cal: Calibration) -> list[Finding]:
         out.append(Finding("rest area", f"hand at {list(cal.rest.hand_px)} px",
                            f"{off:.1f} px away (radius {cal.rest.radius_px:g})", off <= cal.rest.radius_px))
     return out
-
-
-def _rest_pose(ctx: Context, cal: Calibration) -> tuple[float, float]:
-    return tuple(cal.rest.pose_deg) if cal.rest is not None else ctx.rest_pose_deg()  # type: ignore[return-value]

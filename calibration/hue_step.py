@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from hal.demonstrator import Placement
+from hal.files import atomic_write_png
 from calibration import hue, preview
 from calibration.context import Context
 from calibration.schema import ColourCal
@@ -82,7 +83,7 @@ def run(ctx: Context) -> dict[str, ColourCal]:
     seen_empty = hue.candidate_regions(empty, min_area_px=area, kernel_px=kernel)
     seen_object = hue.candidate_regions(with_object, min_area_px=area, kernel_px=kernel)
     candidates_png = ctx.previews / "candidates.png"
-    preview.save_png(candidates_png, preview.preview_of(both, [], candidates))
+    atomic_write_png(candidates_png, preview.preview_of(both, [], candidates))
     ctx.answers.table(f"candidate regions (numbered in {candidates_png})", [
         (str(r.number), f"at ({r.centre[0]:.0f}, {r.centre[1]:.0f}), {r.area_px} px, hue {r.hue_deg:.0f} deg")
         for r in candidates])

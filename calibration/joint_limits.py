@@ -31,7 +31,7 @@ def run(ctx: Context) -> dict[str, JointLimitsCal]:
     for j, name in enumerate(ctx.robot.arm.joint_names):
         ends = []
         for side, end in (("lower", 0), ("upper", 1)):
-            ctx.move_deg(tuple(float(np.clip(v, lo, hi)) for v, (lo, hi) in zip(ctx.rest_pose_deg(), known)))  # type: ignore[arg-type]
+            ctx.move_deg(_inside(ctx.rest_pose_deg(), known))
             how = "sweep" if ctx.answers.automatic else ctx.answers.choose(
                 f"{name} {side} end: sweep, jog with keys, by hand (torque off), or keep {proposed[j][end]:g} deg",
                 ["sweep", "jog", "hand", "keep"], default="sweep")
@@ -45,19 +45,19 @@ def run(ctx: Context) -> dict[str, JointLimitsCal]:
         found.append(ends)
     limits = JointLimitsCal(j1_deg=tuple(found[0]), j2_deg=tuple(found[1]))
     refuse_outside(limits, hardware, ctx.robot.arm.device_name)
-    ctx.move_deg(_inside(ctx.rest_pose_deg(), limits))
+    ctx.move_deg(_inside(ctx.rest_pose_deg(), (limits.j1_deg, limits.j2_deg)))
     return {"limits": limits}
 
 
 def refuse_outside(limits: JointLimitsCal, hardware: tuple[tuple[float, float], ...], device: str) -> None:
-    for name, (lo, hi), (hlo, hhi) in zip(("j1", "j2"), (limits.j1_deg, limits.j2_deg), hardware):
-        if lo < hlo - 1e-6 or hi > hhi + 1e-6:
+    for name, (lo, hi), (hlo, hhi), inside in limits.against(hardware):
+        if not inside:
             raise ValueError(f"limits.{name}_deg: [{lo:g}, {hi:g}] lies outside what {device} allows "
                              f"[{hlo:g}, {hhi:g}] deg")
 
 
-def _inside(pose: tuple[float, float], limits: JointLimitsCal) -> tuple[float, float]:
-    return tuple(float(np.clip(v, lo, hi)) for v, (lo, hi) in zip(pose, (limits.j1_deg, limits.j2_deg)))  # type: ignore[return-value]
+def _inside(pose: tuple[float, float], limits) -> tuple[float, float]:  # noqa: ANN001 - (lo, hi) per joint
+    return tuple(float(np.clip(v, lo, hi)) for v, (lo, hi) in zip(pose, limits))  # type: ignore[return-value]
 
 
 def _sweep(ctx: Context, joint: int, end_deg: float) -> float:

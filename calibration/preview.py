@@ -17,7 +17,7 @@ import numpy as np
 
 from calibration.hue import Region, RangeCheck, check, describe_range
 from hal.colour import ColourRange, check_image
-from hal.files import atomic_write_bytes
+from hal.files import atomic_write_png
 
 TINTS = {"hand": (255, 128, 0), "object": (0, 200, 0)}  # BGR
 BAD, TEXT, CANDIDATE = (0, 0, 255), (255, 255, 255), (0, 255, 255)
@@ -83,18 +83,9 @@ def mask_preview(
     return preview_of(image, checks, candidates, alpha)
 
 
-def save_png(path: Path, picture: np.ndarray) -> Path:
-    """`picture` as a PNG at `path`, written atomically."""
-    ok, data = cv2.imencode(".png", picture)
-    if not ok:
-        raise ValueError(f"could not encode the preview as PNG (shape {picture.shape})")
-    atomic_write_bytes(Path(path), data.tobytes())
-    return Path(path)
-
-
 def save_preview(path: Path, image: np.ndarray, hand: ColourRange, object: ColourRange, *,
                  min_area_px: int, kernel_px: int, candidates: Sequence[Region] = ()) -> Path:
     """`mask_preview` written as a PNG at `path`, atomically."""
     picture = mask_preview(image, hand, object, min_area_px=min_area_px, kernel_px=kernel_px,
                            candidates=candidates)
-    return save_png(path, picture)
+    return atomic_write_png(path, picture)

@@ -43,6 +43,11 @@ class JointLimitsCal(Strict):
     j1_deg: ShoulderRangeDeg
     j2_deg: ElbowRangeDeg
 
+    def against(self, hardware: tuple[tuple[float, float], ...]) -> list[tuple[str, tuple[float, float], tuple[float, float], bool]]:
+        """Per joint: (name, these limits, the hardware's, whether these lie inside them)."""
+        return [(name, (lo, hi), (hlo, hhi), hlo - 1e-6 <= lo and hi <= hhi + 1e-6)
+                for name, (lo, hi), (hlo, hhi) in zip(("j1", "j2"), (self.j1_deg, self.j2_deg), hardware)]
+
 
 class WorkspaceCal(Strict):
     box_px: tuple[float, float, float, float] = Field(description="x_min, y_min, x_max, y_max of the reachable workspace, px")
@@ -119,16 +124,3 @@ class Calibration(Strict):
                 if not lo <= value <= hi:
                     raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside limits.{name}_deg [{lo:g}, {hi:g}]")
         return self
-
-
-STEP_SECTIONS: dict[str, tuple[str, ...]] = {
-    "camera": ("camera",),
-    "hue": ("hand", "object"),
-    "limits": ("limits",),
-    "workspace": ("workspace",),
-    "rest": ("rest",),
-    "eye": ("eye",),
-    "scale": ("scale",),
-    "cover": ("cover",),
-}
-"""The wizard's steps in order, and the sections each one writes."""

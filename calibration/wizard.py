@@ -18,7 +18,7 @@ from typing import Any
 from calibration import camera_check, cover, eye_point, hue_step, joint_limits, rest_area, workspace
 from calibration.calfile import now_utc
 from calibration.context import Context
-from calibration.schema import STEP_SECTIONS, Calibration
+from calibration.schema import Calibration
 
 
 @dataclass(frozen=True)
@@ -26,20 +26,21 @@ class Step:
     name: str
     title: str
     run: Callable[[Context], dict[str, Any]]
+    sections: tuple[str, ...]
+    """The sections of the file the step writes."""
 
 
 STEPS: tuple[Step, ...] = (
-    Step("camera", "camera check: a frame saved, exposure and white balance read back", camera_check.run),
-    Step("hue", "hue ranges of the fingertip and of the object", hue_step.run),
-    Step("limits", "joint limits, toward each end of each joint", joint_limits.run),
-    Step("workspace", "the reachable workspace in pixels, from a sweep of the arm", workspace.run),
-    Step("rest", "the rest pose and its image region", rest_area.run),
-    Step("eye", "the eye point", eye_point.run),
-    Step("scale", "the pixel scale, from the arm's link lengths", workspace.run_scale),
-    Step("cover", "the cover threshold", cover.run),
+    Step("camera", "camera check: a frame saved, exposure and white balance read back", camera_check.run, ("camera",)),
+    Step("hue", "hue ranges of the fingertip and of the object", hue_step.run, ("hand", "object")),
+    Step("limits", "joint limits, toward each end of each joint", joint_limits.run, ("limits",)),
+    Step("workspace", "the reachable workspace in pixels, from a sweep of the arm", workspace.run, ("workspace",)),
+    Step("rest", "the rest pose and its image region", rest_area.run, ("rest",)),
+    Step("eye", "the eye point", eye_point.run, ("eye",)),
+    Step("scale", "the pixel scale, from the arm's link lengths", workspace.run_scale, ("scale",)),
+    Step("cover", "the cover threshold", cover.run, ("cover",)),
 )
 STEP_NAMES = tuple(step.name for step in STEPS)
-assert STEP_NAMES == tuple(STEP_SECTIONS), "every step must say which sections it writes"
 
 
 class Stopped(Exception):
@@ -100,4 +101,4 @@ def merged(ctx: Context) -> Calibration:
 
 
 def _all_sections() -> tuple[str, ...]:
-    return tuple(name for names in STEP_SECTIONS.values() for name in names)
+    return tuple(name for step in STEPS for name in step.sections)

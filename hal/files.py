@@ -1,7 +1,7 @@
 """Writes that matter are atomic: a temporary file beside the target, fsync, rename.
 
 A crash at any moment leaves either the old file or the new one, never half of either.
-Used for checkpoints, metrics and calibration files.
+Used for checkpoints, metrics, calibration files and pictures.
 """
 
 from __future__ import annotations
@@ -36,6 +36,17 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_png(path: Path, image: Any) -> Path:
+    """A BGR or grey image as a PNG at `path`; ValueError when it cannot be encoded."""
+    import cv2  # only the writers of pictures need OpenCV
+
+    ok, data = cv2.imencode(".png", image)
+    if not ok:
+        raise ValueError(f"{path}: cannot encode an image of shape {getattr(image, 'shape', '?')} as PNG")
+    atomic_write_bytes(Path(path), data.tobytes())
+    return Path(path)
 
 
 def atomic_write_json(path: Path, value: Any) -> None:

@@ -66,8 +66,7 @@ def main(args: argparse.Namespace) -> int:
     finally:
         robot.close()
     kept = calfile.write(args.out, calibration)
-    written = calfile.read(args.out)
-    console.print(f"wrote {args.out} (sha256 {written.sha256[:12]}…)" + (f"; the previous file is now {kept}" if kept else ""))
+    console.print(f"wrote {args.out} (sha256 {calfile.content_hash(calibration)[:12]}…)" + (f"; the previous file is now {kept}" if kept else ""))
     console.print(f"use it: pointing run --backend {config.backend} --calibration {args.out}")
     return 0
 

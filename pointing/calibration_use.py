@@ -38,14 +38,13 @@ def defaults(config: Config) -> Defaults:
 def apply(config: Config, cal: Calibration, source: str) -> Config:
     """The config with the calibration's measurements in place of its own values."""
     data = config.model_dump(mode="json")
-    for name, lo_hi in (("j1", cal.limits.j1_deg if cal.limits else None), ("j2", cal.limits.j2_deg if cal.limits else None)):
-        if lo_hi is None:
-            continue
-        hlo, hhi = data["arm"]["limits_deg"][name]
-        if lo_hi[0] < hlo or lo_hi[1] > hhi:
-            raise ConfigError(source, f"limits.{name}_deg", f"[{lo_hi[0]:g}, {lo_hi[1]:g}] lies outside the "
-                              f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
-        data["arm"]["limits_deg"][name] = list(lo_hi)
+    if cal.limits is not None:
+        hardware = (tuple(config.arm.limits_deg.j1), tuple(config.arm.limits_deg.j2))
+        for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(hardware):  # type: ignore[arg-type]
+            if not inside:
+                raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
+                                  f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
+            data["arm"]["limits_deg"][name] = [lo, hi]
     if cal.camera is not None and (cal.camera.width_px, cal.camera.height_px) != (config.camera.width_px, config.camera.height_px):
         raise ConfigError(source, "camera", f"made for {cal.camera.width_px} x {cal.camera.height_px} frames, the "
                           f"config asks for {config.camera.width_px} x {config.camera.height_px}")

@@ -9,14 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
 
 from hal.config_error import ConfigError
 from hal.demonstrator import Placement
-from hal.files import atomic_write_bytes
+from hal.files import atomic_write_png
 from pointing.config import load
 from pointing.runner import open_backend, start_devices
 from pointing.vision import Detections, Segmenter
@@ -42,13 +41,6 @@ def overlay(image: np.ndarray, detections: Detections) -> np.ndarray:
             cv2.drawMarker(out, (round(blob.centre[0]), round(blob.centre[1])), (255, 255, 255),
                            cv2.MARKER_CROSS, 8, 1)
     return out
-
-
-def _png(path: Path, image: np.ndarray) -> None:
-    ok, data = cv2.imencode(".png", image)
-    if not ok:
-        raise RuntimeError(f"{path}: PNG encoding failed")
-    atomic_write_bytes(path, data.tobytes())
 
 
 def _point(value: np.ndarray | None) -> list[float] | None:
@@ -86,8 +78,8 @@ def main(args: argparse.Namespace) -> int:
         }
         args.out.mkdir(parents=True, exist_ok=True)
         frame_path, overlay_path = args.out / "frame.png", args.out / "overlay.png"
-        _png(frame_path, frame.image)
-        _png(overlay_path, overlay(frame.image, detections))
+        atomic_write_png(frame_path, frame.image)
+        atomic_write_png(overlay_path, overlay(frame.image, detections))
         report["joints_deg"] = [round(float(v), 3) for v in np.degrees(robot.arm.read().positions)]
         report["frame"] = str(frame_path)
         report["overlay"] = str(overlay_path)

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from hal.clock import ManualClock
 from hal.mock import MockArm
 from hal.registry import Robot
 from hal.safety import SafeArm

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomli_w
 
 from calibration import calfile
-from calibration.schema import Calibration, ColourCal, JointLimitsCal
+from calibration.schema import ColourCal, JointLimitsCal
 from pointing.config import load
 from pointing.runner import open_backend
 from pointing.workspace import workspace_box_px
@@ -87,8 +87,6 @@ def test_hand_edited_file_needs_rehash_and_is_sealed_only_when_it_holds(auto_fil
     edited = tmp_path / "edited.toml"
     data = tomllib.loads(auto_file.read_text())
     data["cover"]["threshold_px"] = 8.0
-    import tomli_w
-
     edited.write_text(tomli_w.dumps(data))
     refused = pointing("calibrate", "--backend", "sim", "--check", str(edited))
     assert refused.returncode == 2 and "sha256" in refused.stderr and "edited by hand" in refused.stderr
@@ -145,4 +143,4 @@ def test_hue_bounds_finding_several_regions_are_reported(auto_file: Path, tmp_pa
                                        region_px=cal.hand.region_px, area_px=cal.hand.area_px))
     done = pointing("calibrate", "--backend", "sim", "--check", str(wide))
     assert done.returncode == 1 and "hand hue" in done.stdout
-    assert json.dumps(calfile.read(wide).model_dump(mode="json"))  # still a valid file, just drifted
+    assert calfile.read(wide).hand.hue_deg == (0.0, 359.0)  # still a valid file, just drifted
