@@ -12,10 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hal.config_error import ConfigError, validate
 from calibration import calfile
 from calibration.context import Defaults
 from calibration.schema import Calibration
+from calibration.workspace import apply as plane_to_image
 from pointing.config import Config
 from pointing.vision_config import colour_range
 
@@ -59,6 +62,9 @@ def apply(config: Config, cal: Calibration, source: str) -> Config:
         data["rest"] = {"pose_deg": list(cal.rest.pose_deg), "radius_px": cal.rest.radius_px}
     if cal.eye is not None:
         data["pointing"]["eye_offset_m"] = cal.eye.offset_m
+        if cal.workspace is not None:
+            eye = plane_to_image(np.asarray(cal.workspace.plane_to_image), np.array([[-cal.eye.offset_m, 0.0]]))[0]
+            data["learner"]["eye_px"] = [round(float(v), 3) for v in eye]
     if cal.cover is not None:
         data["vision"]["cover_threshold_px"] = cal.cover.threshold_px
     updated = validate(Config, data, f"{source} applied to the config")

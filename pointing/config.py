@@ -212,11 +212,17 @@ class LearnerConfig(Strict):
     line_span: tuple[float, float] = Field(
         (0.5, 2.0), description="those points lie between these multiples of the hand-object distance past the hand (ours)"
     )
+    line_through: Literal["eye", "object"] = Field(
+        "eye", description="the pointing line: from the eye through the hand ('eye', needs the eye's pixel) or from the hand through the object ('object') (ours)"
+    )
+    eye_px: list[float] = Field(
+        [], description="where the eye point E appears in the arm's plane, [u, v] px; [] = from the calibration, or measured where the backend knows its camera (ours)"
+    )
     rehearsal_per_pattern: int = Field(
-        1, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
+        2, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
     )
     at_limit_deg: float = Field(
-        0.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or beyond' (censored); 0 = off (ours)"
+        5.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or up to this far beyond' (censored); 0 = off (ours)"
     )
     rehearsal_nearest: int = Field(
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
@@ -233,6 +239,13 @@ class LearnerConfig(Strict):
     @classmethod
     def _span(cls, v: tuple[float, float]) -> tuple[float, float]:
         return interval(v, 0.0, 10.0, "times the hand-object distance")
+
+    @field_validator("eye_px")
+    @classmethod
+    def _eye(cls, v: list[float]) -> list[float]:
+        if v and (len(v) != 2 or not all(math.isfinite(x) for x in v)):
+            raise ValueError(f"need [] or two finite numbers [u, v], got {list(v)}")
+        return v
 
     @field_validator("input_box_px")
     @classmethod

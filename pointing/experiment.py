@@ -45,6 +45,7 @@ class LearnerParams:
     rehearsal_per_pattern: int = 1
     line_samples: int = 4
     line_span: tuple[float, float] = (0.5, 2.0)
+    eye_px: tuple[float, float] | None = None  # None: the line runs from the hand through the object
     babbling_novelty: str = "error"  # "error": ||e|| > e1 is novel; "grew": only growth is
     capture_retries: int = 3
     trajectories_kept: int = 30
@@ -73,6 +74,27 @@ def rehearsal_index(reaching: list[dict[str, Any]], near_px: np.ndarray | None, 
     hands = np.array([r["hand_px"] for r in reaching], dtype=float)
     order = np.argsort(np.hypot(*(hands - np.asarray(near_px, dtype=float)).T), kind="stable")
     return int(order[int(rng.integers(min(nearest, len(order))))])
+
+
+def pointing_line(hand_px: np.ndarray, target_px: np.ndarray, eye_px: tuple[float, float] | None,
+                  span: tuple[float, float], samples: int) -> list[np.ndarray]:
+    """Where a pointing pattern is replayed besides its object (ours). Pointing is the eye, the
+    hand and the object in one line (paper, section 2), so the same gesture points at an
+    object anywhere on that line past the hand.
+
+    The demonstrator reacts to the first pose inside its angular window, so the object sits
+    off the gesture's own line, always to the side the attempts came from. Drawn from the eye
+    through the hand, the line is where the stored gesture really points, and the samples on
+    it carry no such bias; from the hand through the object (`eye_px` None) they carry it,
+    more the farther out they lie. Either way they lie at `span` times the hand-object
+    distance past the hand."""
+    if not samples:
+        return []
+    reach = np.asarray(target_px, dtype=float) - hand_px
+    if eye_px is not None:
+        sight = hand_px - np.asarray(eye_px, dtype=float)
+        reach = sight * (float(np.hypot(*reach)) / max(float(np.hypot(*sight)), 1e-9))
+    return [hand_px + s * reach for s in np.linspace(*span, samples)]
 
 
 class Experiment:
@@ -272,14 +294,10 @@ class Experiment:
             self._train(np.array(sample["hand_px"]), np.array(sample["joints"]), grow=False)
 
     def _along_the_pointing_line(self, pattern: dict[str, Any]) -> list[np.ndarray]:
-        """Pointing is the eye, the hand and the object in one line (paper, section 2): the
-        same gesture points at an object anywhere on that line past the hand. The robot sees
-        its hand and the object, so it knows the line without knowing where its eye is (ours)."""
-        if pattern.get("hand_px") is None or not self.params.line_samples:
+        if pattern.get("hand_px") is None:
             return []
-        hand, target = np.array(pattern["hand_px"]), np.array(pattern["target_px"])
-        scales = np.linspace(*self.params.line_span, self.params.line_samples)
-        return [hand + s * (target - hand) for s in scales]
+        return pointing_line(np.array(pattern["hand_px"]), np.array(pattern["target_px"]), self.params.eye_px,
+                             self.params.line_span, self.params.line_samples)
 
     def _consolidate_reaching(self) -> None:
         """At the saturation of a reaching stage, the hand-eye samples seen so far are

@@ -29,7 +29,7 @@ def build_learner(config: Config, input_box_px: tuple[float, float, float, float
     return Learner(sensorimotor, policy, Habituation(h.tau, h.alpha, h.g0), Saturation(h.phi, h.psi, h.epsilon))
 
 
-def learner_params(config: Config) -> LearnerParams:
+def learner_params(config: Config, eye_px: tuple[float, float] | None = None) -> LearnerParams:
     ln = config.learner
     return LearnerParams(
         episodes=ln.episodes,
@@ -40,6 +40,7 @@ def learner_params(config: Config) -> LearnerParams:
         rehearsal_per_pattern=ln.rehearsal_per_pattern,
         line_samples=ln.line_samples,
         line_span=ln.line_span,
+        eye_px=eye_px,
         babbling_novelty=ln.babbling_novelty,
         checkpoint_every=ln.checkpoint_every,
         cover_threshold_px=config.vision.cover_threshold_px,

@@ -31,7 +31,7 @@ from pointing.sensorimotor import SensorimotorMap
 from pointing.vision import Segmenter
 from pointing.vision_config import vision_params
 from pointing.calibration_use import CalibrationUse
-from pointing.workspace import workspace_box_px
+from pointing.workspace import eye_px, workspace_box_px
 
 
 @dataclass
@@ -108,7 +108,8 @@ class Runner:
                 robot.resumable.restore(world_snapshot)
             robot.arm.activate()
             eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s)
-            experiment = Experiment(robot, eyes, learner, learner_params(self.config), state, rng,
+            params = learner_params(self.config, eye_px(self.config, robot))
+            experiment = Experiment(robot, eyes, learner, params, state, rng,
                                     log=lambda kind, data: self._event(state, kind, data))
             if state.tick == 0:
                 self._checkpoint(robot, experiment, started)

@@ -47,10 +47,14 @@ class SensorimotorMap:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow).
 
-        With `at_limit` > 0 (rad), a joint within that of one of its limits is taken as "at
-        the limit or beyond" (a censored target): an output already past that limit is not
-        pulled back, since the safety layer clips it to the limit anyway. A straight elbow
-        is the limit of J2, and this is what keeps pointing gestures straight (ours)."""
+        With `at_limit` > 0 (rad), a joint within that of one of its limits is a censored
+        target: "at the limit or beyond it, by up to `at_limit` again". The demonstrator
+        accepts the first elbow straight enough, so stored pointing gestures sit just inside
+        the band, and a map trained on them exactly would end just outside it; an output past
+        the stored value is not pulled back, since the safety layer clips it to the limit.
+        Measured: without the cap, an output free to run on drags the units it shares with the
+        edge of reach; with no room past the limit at all, the elbow of the pointing region
+        stays short of straight on more targets (ours)."""
         q = np.asarray(joints_rad, dtype=float).reshape(-1)
         if q.size != self.outputs.lower.size:
             raise ValueError(f"expected {self.outputs.lower.size} joint values, got {q.size}")
@@ -59,7 +63,9 @@ class SensorimotorMap:
         if at_limit > 0.0 and self.mran.fitted_:
             guess = self.mran.predict(x)
             high, low = q >= self.outputs.upper - at_limit, q <= self.outputs.lower + at_limit
-            y = np.where(high, np.maximum(y, guess), np.where(low, np.minimum(y, guess), y))
+            room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
+            y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
+                         np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
         return self.mran.partial_fit(x, y, **options)
 
     def predict(self, target_px: np.ndarray) -> np.ndarray:

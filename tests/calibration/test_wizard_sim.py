@@ -11,9 +11,10 @@ import tomli_w
 
 from calibration import calfile
 from calibration.schema import ColourCal, JointLimitsCal
+from pointing.calibration_use import apply
 from pointing.config import load
 from pointing.runner import open_backend
-from pointing.workspace import workspace_box_px
+from pointing.workspace import eye_px, workspace_box_px
 from tests.pointing.run_helpers import metrics, pointing, short_config
 
 
@@ -41,6 +42,7 @@ def test_auto_measures_what_the_sim_truly_is(auto_file: Path) -> None:
     assert cal.limits.j1_deg == tuple(config.arm.limits_deg.j1) and cal.limits.j2_deg == tuple(config.arm.limits_deg.j2)
     with open_backend(config) as robot:
         truth_box = workspace_box_px(config, robot)
+        truth_eye = eye_px(config, robot)
         robot.arm.configure()
         robot.camera.configure()
         robot.arm.activate()
@@ -55,6 +57,9 @@ def test_auto_measures_what_the_sim_truly_is(auto_file: Path) -> None:
     assert lo < 325.0 < hi or (lo > hi and (325.0 >= lo or 325.0 <= hi))
     assert 900.0 < cal.scale.px_per_m < 1000.0
     assert cal.eye.offset_m == config.pointing.eye_offset_m and cal.cover.threshold_px <= 10.0
+    # The eye's pixel, carried by the workspace fit, is where the sim's camera shows it.
+    calibrated_eye = apply(config, cal, str(auto_file)).learner.eye_px
+    assert np.hypot(*np.subtract(calibrated_eye, truth_eye)) < 1.0, (calibrated_eye, truth_eye)
 
 
 def test_check_passes_on_the_setup_it_was_made_with(auto_file: Path) -> None:
@@ -105,6 +110,7 @@ def test_run_uses_the_calibration_and_records_its_hash(auto_file: Path, tmp_path
     assert metrics(out)["calibration_hash"] == cal.sha256
     resolved = tomllib.loads((out / "config.toml").read_text())
     assert resolved["learner"]["input_box_px"] == list(cal.workspace.box_px)
+    assert len(resolved["learner"]["eye_px"]) == 2  # from the workspace fit and the eye step
     assert resolved["vision"]["hand"]["hue_deg"] == list(cal.hand.hue_deg)
     assert (out / "calibration.toml").read_bytes() == auto_file.read_bytes()
 

@@ -206,22 +206,29 @@ def test_an_mran_file_is_not_a_sensorimotor_file(tmp_path) -> None:
         SensorimotorMap.load(tmp_path / "m.npz")
 
 
-def test_a_joint_at_its_limit_trains_as_at_the_limit_or_beyond() -> None:
+def test_a_joint_at_its_limit_trains_as_at_the_limit_or_a_band_beyond() -> None:
     smap = babbled_map(100)
     seen: list[np.ndarray] = []
     fit = smap.mran.partial_fit
     smap.mran.partial_fit = lambda x, y, **kw: (seen.append(np.array(y)), fit(x, y, **kw))[1]  # type: ignore[method-assign]
     upper = np.array([hi for _, hi in LIMITS])
-    smap.mran.bias_[:] = [0.0, 0.5]  # the map's guess for J2 is now past its upper limit
+    band = math.radians(5.0)
+    room = band / (upper[1] - LIMITS[1][0])  # the band past the limit, in output units
     x = hand_px(np.array([1.2, upper[1]]))
-    guess = smap.mran.predict(smap.inputs.transform(x))
-    assert guess[1] > 1.0
-    at_limit = np.array([1.2, upper[1] - math.radians(0.2)])
-    smap.partial_fit(x, at_limit, at_limit=math.radians(0.5))
-    assert seen[-1][1] == guess[1]  # not pulled back: the safety layer clips it to the limit
-    assert seen[-1][0] == smap.outputs.transform(at_limit)[0]  # J1 is nowhere near a limit
+    at_limit = np.array([1.2, upper[1] - math.radians(2.0)])
+    for bias, expected in ((0.5, "cap"), (None, "guess"), (-0.5, "stored")):
+        if bias is None:  # a guess just past the limit, inside the band
+            smap.mran.bias_[1] += 1.0 + room / 2 - smap.mran.predict(smap.inputs.transform(x))[1]
+        else:
+            smap.mran.bias_[:] = [0.0, bias]
+        guess = smap.mran.predict(smap.inputs.transform(x))
+        smap.partial_fit(x, at_limit, at_limit=band)
+        want = {"cap": 1.0 + room, "guess": guess[1], "stored": smap.outputs.transform(at_limit)[1]}[expected]
+        assert math.isclose(seen[-1][1], want, rel_tol=1e-12), expected
+        assert seen[-1][0] == smap.outputs.transform(at_limit)[0]  # J1 is nowhere near a limit
+    assert 1.0 < 1.0 + room / 2 < 1.0 + room
     smap.partial_fit(x, at_limit)  # off: the plain target
     assert seen[-1][1] == smap.outputs.transform(at_limit)[1]
-    inside = np.array([1.2, upper[1] - math.radians(3.0)])
-    smap.partial_fit(x, inside, at_limit=math.radians(0.5))
-    assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 3 deg inside is not at the limit
+    inside = np.array([1.2, upper[1] - math.radians(8.0)])
+    smap.partial_fit(x, inside, at_limit=band)
+    assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 8 deg inside is not at the limit
