@@ -109,6 +109,8 @@ class Runner:
             robot.arm.activate()
             eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s)
             params = learner_params(self.config, eye_px(self.config, robot))
+            self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
+                                                "eye_px": None if params.eye_px is None else list(params.eye_px)})
             experiment = Experiment(robot, eyes, learner, params, state, rng,
                                     log=lambda kind, data: self._event(state, kind, data))
             if state.tick == 0:

@@ -114,3 +114,27 @@ def test_a_new_run_refuses_a_directory_that_holds_one(finished_run):
     run_dir, config, _ = finished_run
     done = pointing("run", "--config", str(config), "--out", str(run_dir))
     assert done.returncode == 2 and "already holds a run" in done.stderr
+
+
+def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
+    """docs/other-arm.toml (the README's other arm): the run measures that arm's workspace
+    and eye, and learns to point from them."""
+    from pathlib import Path
+
+    from pointing.config import load
+    from pointing.runner import open_backend
+    from pointing.workspace import eye_px, workspace_box_px
+
+    other = Path(__file__).parents[2] / "docs" / "other-arm.toml"
+    config = short_config(tmp_path, other.read_text())
+    done = pointing("run", "--config", str(config), "--out", str(tmp_path / "run"))
+    assert done.returncode == 0, done.stderr
+    events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
+    model = next(e for e in events if e["kind"] == "camera_model")
+    resolved = load(config)
+    nearer = resolved.model_copy(update={"pointing": resolved.pointing.model_copy(update={"eye_offset_m": 0.34})})
+    with open_backend(resolved) as robot:
+        assert model["eye_px"] == list(eye_px(resolved, robot))
+        assert model["input_box_px"] == list(workspace_box_px(resolved, robot))
+        assert eye_px(nearer, robot)[0] - model["eye_px"][0] > 20  # its eye is 0.38 m out, not 0.34
+    assert metrics(tmp_path / "run")["pointing"]["episodes"] == 2
