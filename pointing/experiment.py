@@ -78,7 +78,7 @@ def rehearsal_index(reaching: list[dict[str, Any]], near_px: np.ndarray | None, 
 
 def pointing_line(hand_px: np.ndarray, target_px: np.ndarray, eye_px: tuple[float, float] | None,
                   span: tuple[float, float], samples: int) -> list[np.ndarray]:
-    """Where a pointing pattern is replayed besides its object (ours). Pointing is the eye, the
+    """Where a pointing pattern is replayed, as well as at its object (ours). Pointing is the eye, the
     hand and the object in one line (paper, section 2), so the same gesture points at an
     object anywhere on that line past the hand.
 

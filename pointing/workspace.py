@@ -16,6 +16,7 @@ import numpy as np
 from hal.config_error import ConfigError
 from hal.geometry import forward
 from hal.registry import Robot
+from hal.truth import GroundTruth
 from pointing.config import Config
 
 
@@ -23,12 +24,11 @@ def workspace_box_px(config: Config, robot: Robot, grid: int = 61) -> tuple[floa
     box = config.learner.input_box_px
     if box:
         return (box[0], box[1], box[2], box[3])
-    _needs_truth(config, robot, "learner.input_box_px", "the box (x_min, y_min, x_max, y_max in px)")
-    assert robot.truth is not None
+    truth = _truth(config, robot, "learner.input_box_px", "the box (x_min, y_min, x_max, y_max in px)")
     arm = robot.arm.spec
     axes = [np.linspace(lim.lower, lim.upper, grid) for lim in arm.limits]
     joints = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=-1)
-    pixels = np.array([robot.truth.project(xy, arm.plane_height) for xy in forward(arm, joints)])
+    pixels = np.array([truth.project(xy, arm.plane_height) for xy in forward(arm, joints)])
     low, high = pixels.min(axis=0), pixels.max(axis=0)
     return (float(low[0]), float(low[1]), float(high[0]), float(high[1]))
 
@@ -40,13 +40,14 @@ def eye_px(config: Config, robot: Robot) -> tuple[float, float] | None:
     if config.learner.eye_px:
         u, v = config.learner.eye_px
         return (u, v)
-    _needs_truth(config, robot, "learner.eye_px", "the eye's pixel [u, v]")
-    assert robot.truth is not None
-    u, v = robot.truth.project(np.array([-config.pointing.eye_offset_m, 0.0]), robot.arm.spec.plane_height)
+    truth = _truth(config, robot, "learner.eye_px", "the eye's pixel [u, v]")
+    u, v = truth.project(np.array([-config.pointing.eye_offset_m, 0.0]), robot.arm.spec.plane_height)
     return (float(u), float(v))
 
 
-def _needs_truth(config: Config, robot: Robot, field: str, what: str) -> None:
+def _truth(config: Config, robot: Robot, field: str, what: str) -> GroundTruth:
+    """The backend's camera model, or a refusal naming the config field to set instead."""
     if robot.truth is None:
         raise ConfigError("config", field, f"the {config.backend} backend cannot measure it from its camera; "
                           f"set {what} or run `pointing calibrate` (workspace and eye steps)")
+    return robot.truth

@@ -14,7 +14,7 @@ from hal.geometry import PointingCriterion, forward
 from pointing.config import load, robot_spec
 from pointing.experiment import pointing_line
 from pointing.runner import open_backend
-from pointing.workspace import eye_px
+from pointing.workspace import eye_px, workspace_box_px
 
 SPAN = (0.5, 2.0)
 
@@ -76,6 +76,8 @@ def test_eye_pixel_comes_from_the_config_the_camera_or_nowhere() -> None:
     assert eye_px(load(None, {"learner": {"line_through": "object"}}), SimpleNamespace(truth=None)) is None
     with pytest.raises(ConfigError, match="learner.eye_px"):
         eye_px(load(None), SimpleNamespace(truth=None))
+    with pytest.raises(ConfigError, match="learner.input_box_px"):  # the box, the same way
+        workspace_box_px(load(None), SimpleNamespace(truth=None))
 
 
 @pytest.mark.parametrize("bad", [[1.0], [1.0, 2.0, 3.0], [float("nan"), 1.0]])
