@@ -41,16 +41,16 @@ class LearnerParams:
     checkpoint_every: int
     cover_threshold_px: float
     rest_pose: tuple[float, float]
-    rest_radius_px: float = 25.0
-    rehearsal_per_pattern: int = 1
-    line_samples: int = 4
-    line_span: tuple[float, float] = (0.5, 2.0)
-    eye_px: tuple[float, float] | None = None  # None: the line runs from the hand through the object
-    babbling_novelty: str = "error"  # "error": ||e|| > e1 is novel; "grew": only growth is
+    rest_radius_px: float
+    rehearsal_per_pattern: int
+    line_samples: int
+    line_span: tuple[float, float]
+    eye_px: tuple[float, float] | None  # None: the line runs from the hand through the object
+    babbling_novelty: str  # "error": ||e|| > e1 is novel; "grew": only growth is
+    rehearsal_nearest: int
+    at_limit: float  # rad: a joint this near a limit is a censored target
     capture_retries: int = 3
     trajectories_kept: int = 30
-    rehearsal_nearest: int = 0
-    at_limit: float = 0.0  # rad: a joint this near a limit is a censored target
 
 
 @dataclass

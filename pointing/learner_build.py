@@ -29,7 +29,8 @@ def build_learner(config: Config, input_box_px: tuple[float, float, float, float
     return Learner(sensorimotor, policy, Habituation(h.tau, h.alpha, h.g0), Saturation(h.phi, h.psi, h.epsilon))
 
 
-def learner_params(config: Config, eye_px: tuple[float, float] | None = None) -> LearnerParams:
+def learner_params(config: Config, eye_px: tuple[float, float] | None) -> LearnerParams:
+    """`eye_px`: where the pointing line starts (`pointing.workspace.eye_px`), None for the hand."""
     ln = config.learner
     return LearnerParams(
         episodes=ln.episodes,
