@@ -43,7 +43,7 @@ from rich.table import Table
 from firmware_iface.dynamixel import protocol
 from firmware_iface.dynamixel.control_table import X_SERIES_TABLE
 from hal.registry import open_robot
-from pointing.config import backend_options, load, robot_spec
+from pointing.setup.config import load, robot_spec
 
 BACKENDS = ("sim", "serial-emu", "can-emu")
 WARM_UP = 30  # cycles before timing: first calls pay for allocations and caches
@@ -173,7 +173,7 @@ def set_points(start: np.ndarray) -> list[np.ndarray]:
 
 def measure(backend: str, cycles: int) -> Result:
     cfg = load(None, {"backend": backend})
-    with open_robot(backend, robot_spec(cfg), backend_options(cfg)) as robot:
+    with open_robot(backend, robot_spec(cfg), cfg.backend_options) as robot:
         robot.arm.configure()
         robot.arm.activate()
         arm = robot.arm.arm  # the backend's Arm, under the safety layer

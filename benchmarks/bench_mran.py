@@ -19,8 +19,8 @@ import time
 
 import numpy as np
 
-from pointing.mran import MRAN
-from pointing.scaling import BoxScaler, RangeScaler
+from pointing.learner.mran import MRAN
+from pointing.learner.scaling import BoxScaler, RangeScaler
 
 L1, L2 = 0.14, 0.20
 LIMITS = ((math.radians(30), math.radians(110)), (math.radians(60), math.radians(180)))

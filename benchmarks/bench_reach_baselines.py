@@ -31,8 +31,8 @@ Everything runs in this process, on the same training samples and the same test 
    default, never the run's) and the scripted demonstrator places N objects in reach
    (`Placement.IN_REACH`). Per target the object is looked at once; then each method in
    turn moves the real sim arm (`robot.arm.move_to`, through the safety layer) from the
-   same start pose, looks again through `pointing.percept.Eyes`, and is scored as
-   `pointing.evaluation.evaluate` scores it: the distance between the hand seen after the
+   same start pose, looks again through `pointing.perception.percept.Eyes`, and is scored as
+   `pointing.run.evaluation.evaluate` scores it: the distance between the hand seen after the
    move and the object seen before, and `check_cover` with the config's threshold. The arm
    goes back to the start pose before the next method; the object never moves (the arm
    has no collision shapes).
@@ -58,15 +58,15 @@ from sklearn.neural_network import MLPRegressor
 from hal.demonstrator import Placement
 from hal.geometry import inverse
 from hal.registry import Robot
-from pointing.config import Config, load
-from pointing.evaluation import _summary
-from pointing.experiment import Experiment
-from pointing.percept import Eyes
-from pointing.run_dir import RunDirectory
-from pointing.runner import Runner, open_backend, start_devices
-from pointing.sensorimotor import SensorimotorMap
-from pointing.vision import Segmenter, check_cover
-from pointing.vision_config import vision_params
+from pointing.setup.config import Config, load
+from pointing.run.evaluation import _summary
+from pointing.run.experiment import Experiment
+from pointing.perception.percept import Eyes
+from pointing.run.directory import RunDirectory
+from pointing.run.runner import Runner, open_backend, start_devices
+from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.vision import Segmenter, check_cover
+from pointing.setup.build_vision import vision_params
 
 Predict = Callable[[np.ndarray], np.ndarray]  # target px (2,) -> joints rad (2,)
 
@@ -189,9 +189,8 @@ def analytical_seen(robot: Robot) -> Method:
 
 def evaluate_all(config: Config, trained: Trained, targets: int, seed: int,
                  make_methods: Callable[[Robot], list[Method]]) -> list[Method]:
-    # The same opening as pointing.evaluation.evaluate: the run's config with its own seed.
+    # The same opening as pointing.run.evaluation.evaluate: the run's config with its own seed.
     eval_config = config.model_copy(update={"seed": seed})
-    eval_config._backend_sections = config._backend_sections
     robot = open_backend(eval_config)
     threshold = config.vision.cover_threshold_px
     try:

@@ -2,19 +2,19 @@
 
 A script, not a test:  .venv/bin/python benchmarks/bench_run.py [--episodes N] [--seed N]
 
-The run is `pointing.runner.Runner(config, RunDirectory(tmp), evaluate=None).start()` on
-the default config (`pointing.config.load(None)`), in a temporary directory, exactly as
+The run is `pointing.run.runner.Runner(config, RunDirectory(tmp), evaluate=None).start()` on
+the default config (`pointing.setup.config.load(None)`), in a temporary directory, exactly as
 `pointing run` does it minus the progress bar, the evaluation and the figures. To see how
 the time splits, these methods are wrapped with timers in this process only:
 
 * rendering        sim_backend.world.SimWorld.render (what SimCamera._grab costs)
-* vision           pointing.vision.Segmenter.detect
-* MRAN fit         pointing.sensorimotor.SensorimotorMap.partial_fit
-* MRAN predict     pointing.sensorimotor.SensorimotorMap.predict
+* vision           pointing.perception.vision.Segmenter.detect
+* MRAN fit         pointing.learner.sensorimotor.SensorimotorMap.partial_fit
+* MRAN predict     pointing.learner.sensorimotor.SensorimotorMap.predict
 * physics + safety hal.safety.SafeArm.move_to (its physics steps, SimWorld.step, shown
                    apart in the second table)
-* checkpoints      pointing.runner.Runner._checkpoint (deactivate, snapshot, write, restore)
-* backend open     pointing.runner.open_backend (PyBullet world, arm body, camera view)
+* checkpoints      pointing.run.runner.Runner._checkpoint (deactivate, snapshot, write, restore)
+* backend open     pointing.run.runner.open_backend (PyBullet world, arm body, camera view)
 * the rest         the run's wall time minus all of the above: the experiment's own
                    bookkeeping, the Q-learning, the event log, workspace box, metrics...
 
@@ -41,15 +41,15 @@ import pybullet
 from rich.console import Console
 from rich.table import Table
 
-import pointing.runner
+import pointing.run.runner
 import sim_backend.world
 from hal.safety import SafeArm
-from pointing.config import load
-from pointing.experiment import Experiment
-from pointing.run_dir import RunDirectory
-from pointing.runner import Runner
-from pointing.sensorimotor import SensorimotorMap
-from pointing.vision import Segmenter
+from pointing.setup.config import load
+from pointing.run.experiment import Experiment
+from pointing.run.directory import RunDirectory
+from pointing.run.runner import Runner
+from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.vision import Segmenter
 
 
 @dataclass
@@ -94,7 +94,7 @@ TARGETS: tuple[tuple[str, Any, str], ...] = (
     ("physics steps", sim_backend.world.SimWorld, "step"),
     ("safety layer", SafeArm, "move_to"),
     ("checkpoints", Runner, "_checkpoint"),
-    ("backend open", pointing.runner, "open_backend"),
+    ("backend open", pointing.run.runner, "open_backend"),
 )
 
 

@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from hal.registry import Robot, RobotSpec
-from pointing.config import backend_options, load, robot_spec
+from pointing.setup.config import load, robot_spec
 from sim_backend.backend import open_robot
 
 SIZES = ((320, 240), (640, 480))
@@ -65,7 +65,7 @@ def median_ms(action: Callable[[], object], n: int) -> float:
 
 def opened(width: int, height: int, seed: int) -> Robot:
     cfg = load(None, {"camera": {"width_px": width, "height_px": height}, "seed": seed})
-    robot = open_robot(robot_spec(cfg), backend_options(cfg))
+    robot = open_robot(robot_spec(cfg), cfg.backend_options)
     for device in (robot.arm, robot.camera):
         device.configure()
         device.activate()

@@ -6,7 +6,7 @@ All rows run in this process on the same synthetic frames (light table with sens
 dark arm links, an orange and a pink ball, a few colour specks), each timed `repeats`
 times per frame; the figure is the median over all calls.
 
-* `opencv detect` is `pointing.vision.Segmenter.detect`, what the robot runs: one
+* `opencv detect` is `pointing.perception.vision.Segmenter.detect`, what the robot runs: one
   COLOR_BGR2HSV_FULL conversion, per colour a hue lookup table ANDed with an S/V
   `inRange`, a 3x3 elliptical opening, `connectedComponentsWithStats` on the bounding
   box of the opened mask's pixels, largest region.
@@ -36,7 +36,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
-from pointing.vision import ColourRange, Segmenter, VisionParams
+from pointing.perception.vision import ColourRange, Segmenter, VisionParams
 
 W, H = 640, 480
 Moments = tuple[int, tuple[float, float] | None]  # area px, centroid (u, v) of a whole mask

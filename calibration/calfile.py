@@ -17,7 +17,7 @@ from pathlib import Path
 
 import tomli_w
 
-from hal.config_error import ConfigError, read_toml, validate
+from hal.config_schema import ConfigError, read_toml, validate
 from hal.files import atomic_write_text
 from calibration.schema import Calibration
 

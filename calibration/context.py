@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hal.colour import ColourRange, find_regions
+from segmentation.colour import ColourRange, find_regions
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot
 from hal.types import Frame

@@ -4,7 +4,7 @@ The wizard shows the user the saturated, compact regions of a frame (`candidate_
 the user says which is which ball (or points at a pixel of it), and `propose` measures the
 colour of that region and returns a `ColourRange` for it together with what that range finds
 in the frame. `check` judges any range the way the run will see it: the segmentation is
-`hal.colour`'s, the very one the run's vision uses (same HSV conversion, opening and minimum
+`segmentation.colour`'s, the very one the run's vision uses (same HSV conversion, opening and minimum
 area), and a range must find exactly one region. `propose_pair` makes the two balls' ranges
 disjoint in hue, so that neither range ever selects the other ball.
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from hal.colour import (
+from segmentation.colour import (
     DEG_PER_HUE_UNIT,
     Blob,
     ColourRange,

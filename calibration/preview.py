@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from calibration.hue import Region, RangeCheck, check, describe_range
-from hal.colour import ColourRange, check_image
+from segmentation.colour import ColourRange, check_image
 from hal.files import atomic_write_png
 
 TINTS = {"hand": (255, 128, 0), "object": (0, 200, 0)}  # BGR

@@ -12,7 +12,7 @@ import math
 
 from pydantic import Field, field_validator, model_validator
 
-from hal.config_error import ElbowRangeDeg, ShoulderRangeDeg, Strict
+from hal.config_schema import ElbowRangeDeg, ShoulderRangeDeg, Strict
 
 SCHEMA_VERSION = 1
 

@@ -1,7 +1,7 @@
 """The human demonstrator is part of the robot's world, so the HAL gives it an interface.
 
 The scripted one lives in the simulator; the person at the keyboard is in
-`hal.keyboard_demonstrator`. The learner sees only this interface.
+`hal.lab.keyboard_demonstrator`. The learner sees only this interface.
 """
 
 from __future__ import annotations

@@ -1,8 +1,12 @@
-"""Backends opened by name, the way python-can maps interface names to modules.
+"""Backends opened by name, the way python-can keeps its interfaces in one table.
 
-Each entry is a module path, imported only when asked for, so the HAL never depends on a
-backend. A backend module provides `Options` (a strict schema for its own config section)
-and `open_robot(spec, options) -> Robot`.
+`BACKENDS` holds one `BackendDescriptor` per backend: its name, the config section it reads,
+its options model and its opener. Everything else that needs a backend's identity (the
+config's `backend` key, the CLI's `--backend` choices, the sections `config --defaults`
+prints, the contract suite's parameters) is derived from this table, so a backend's name is
+written here and nowhere else. The module behind a descriptor is imported only when its
+options or its opener are asked for, so the HAL never depends on a backend and a command
+that opens none imports none.
 """
 
 from __future__ import annotations
@@ -16,21 +20,12 @@ from typing import Any
 import pydantic
 
 from hal.camera import Camera
-from hal.config_error import ConfigError, validate
+from hal.config_schema import ConfigError, validate
 from hal.demonstrator import Demonstrator
 from hal.geometry import PointingCriterion
 from hal.safety import SafeArm
 from hal.spec import ArmSpec, CameraSpec, SafetySpec
 from hal.truth import GroundTruth, Resumable
-
-BACKENDS: dict[str, str] = {
-    "sim": "sim_backend.backend",
-    "serial": "hal.serial_backend",
-    "serial-emu": "sim_backend.emulated_serial",
-    "can": "hal.can_backend",
-    "can-emu": "sim_backend.emulated_can",
-}
-
 
 @dataclass(frozen=True)
 class RobotSpec:
@@ -77,24 +72,63 @@ class Robot:
         self.close()
 
 
-def _module(name: str) -> ModuleType:
-    if name not in BACKENDS:
-        raise ConfigError("--backend", name, f"no such backend in this build (available: {', '.join(BACKENDS)})")
-    return importlib.import_module(BACKENDS[name])
+@dataclass(frozen=True)
+class BackendDescriptor:
+    """One backend: what it is called, which config section it reads, and where its code is.
+
+    `module` provides `Options` (the strict schema of its section) and
+    `open_robot(spec, options) -> Robot`.
+    """
+
+    name: str
+    section: str
+    module: str
+    summary: str
+    simulated: bool  # a simulated world places its own object and knows the truth
+    device_env: str | None = None  # names the real device for the contract tests; None: none needed
+
+    def _load(self) -> ModuleType:
+        return importlib.import_module(self.module)
+
+    @property
+    def options_model(self) -> type[pydantic.BaseModel]:
+        model: type[pydantic.BaseModel] = self._load().Options
+        return model
+
+    def validate_options(self, section: Mapping[str, Any], source: str) -> pydantic.BaseModel:
+        """Check this backend's own config section at the edge, before anything is opened."""
+        return validate(self.options_model, section, source, prefix=self.section)
+
+    def open(self, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
+        robot: Robot = self._load().open_robot(spec, options)
+        return robot
 
 
-def options_model(name: str) -> type[pydantic.BaseModel]:
-    return _module(name).Options
+BACKENDS: dict[str, BackendDescriptor] = {
+    d.name: d
+    for d in (
+        BackendDescriptor("sim", "sim", "sim_backend.backend", "the PyBullet world", simulated=True),
+        BackendDescriptor("can-emu", "sim", "sim_backend.emulated_can",
+                          "the CiA 402 code against emulated drives on python-can's virtual bus", simulated=True),
+        BackendDescriptor("serial-emu", "sim", "sim_backend.emulated_serial",
+                          "the Dynamixel code against an emulated servo chain on a pseudo-terminal", simulated=True),
+        BackendDescriptor("can", "can", "hal.lab.can_robot", "the lab's arm on CiA 402 drives over CANopen",
+                          simulated=False, device_env="POINTING_TEST_CAN_CHANNEL"),
+        BackendDescriptor("serial", "serial", "hal.lab.serial_robot", "the lab's arm on Dynamixel servos",
+                          simulated=False, device_env="POINTING_TEST_SERIAL_PORT"),
+    )
+}
+
+BACKEND_SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(d.section for d in BACKENDS.values()))
 
 
-def validate_options(name: str, section: Mapping[str, Any], source: str) -> pydantic.BaseModel:
-    """Check a backend's own config section at the edge, before anything is opened."""
-    return validate(options_model(name), section, source, prefix=_module(name).SECTION)
-
-
-def section_name(name: str) -> str:
-    return _module(name).SECTION
+def backend(name: str) -> BackendDescriptor:
+    """The descriptor of a backend by name; an unknown name is a user error."""
+    try:
+        return BACKENDS[name]
+    except KeyError:
+        raise ConfigError("--backend", name, f"no such backend in this build (allowed: {', '.join(BACKENDS)})") from None
 
 
 def open_robot(name: str, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
-    return _module(name).open_robot(spec, options)
+    return backend(name).open(spec, options)

@@ -15,9 +15,7 @@ from sim_backend.options import Options
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
-SECTION = "sim"
-
-__all__ = ["Options", "SECTION", "assemble", "open_robot"]
+__all__ = ["Options", "assemble", "open_robot"]
 
 
 def assemble(

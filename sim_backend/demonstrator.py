@@ -13,7 +13,7 @@ from hal.geometry import elbow, forward, reachable
 from hal.registry import RobotSpec
 from hal.types import JointState
 from sim_backend.options import Options
-from sim_backend.workspace import beyond_hand, straight_pose
+from sim_backend.targets import beyond_hand, straight_pose
 from sim_backend.world import SimWorld
 
 # Its own stream of the run's seed, so the learner seeded with the same number does not

@@ -31,8 +31,8 @@ import numpy as np
 from pydantic import Field
 
 from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock
-from hal.can_backend import DriveOptions
-from hal.cia402_arm import Cia402Arm
+from hal.lab.can_robot import DriveOptions
+from hal.lab.cia402_arm import Cia402Arm
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 from sim_backend.backend import assemble
@@ -42,9 +42,7 @@ from sim_backend.options import Options as SimOptions
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
-SECTION = "sim"
-
-__all__ = ["DriveBridge", "EmulatorOptions", "Options", "SECTION", "open_robot"]
+__all__ = ["DriveBridge", "EmulatorOptions", "Options", "open_robot"]
 
 _channels = itertools.count()
 EMULATOR_TICK_S = 0.01  # the drives' motion and supervision step, s of simulated time

@@ -29,10 +29,10 @@ import serial
 from pydantic import Field
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults
-from hal.dynamixel_arm import DynamixelArm, JointCalibration
+from hal.lab.dynamixel_arm import DynamixelArm, JointCalibration
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
-from hal.serial_backend import ChainOptions
+from hal.lab.serial_robot import ChainOptions
 from sim_backend.backend import assemble
 from sim_backend.clock import SimClock
 from sim_backend.demonstrator import ScriptedDemonstrator
@@ -40,9 +40,7 @@ from sim_backend.options import Options as SimOptions
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
-SECTION = "sim"
-
-__all__ = ["EmulatorOptions", "Options", "SECTION", "ServoBridge", "open_robot"]
+__all__ = ["EmulatorOptions", "Options", "ServoBridge", "open_robot"]
 
 
 class EmulatorOptions(ChainOptions):

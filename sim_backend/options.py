@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, field_validator
 
-from hal.config_error import Strict, interval
+from hal.config_schema import Strict, interval
 
 
 class Options(Strict):

@@ -8,7 +8,7 @@ from pathlib import Path
 from string import Template
 
 from hal.spec import ArmSpec
-from sim_backend.look import FINGERTIP_RGBA
+from sim_backend.scene_colours import FINGERTIP_RGBA
 
 TEMPLATE = "arm_template.urdf"
 WRIST_SLOTS = 4  # roll, pitch, yaw, roll

@@ -14,11 +14,11 @@ import pybullet
 
 from hal.geometry import forward
 from hal.registry import RobotSpec
-from sim_backend import look
+from sim_backend import scene_colours
 from sim_backend.arm_body import ArmBody
 from sim_backend.options import Options
 from sim_backend.view import CameraView
-from sim_backend.workspace import out_of_reach_points, reachable_points
+from sim_backend.targets import out_of_reach_points, reachable_points
 
 GRAVITY = -9.81
 TABLE_THICKNESS = 0.02
@@ -70,13 +70,13 @@ class SimWorld:
         # TinyRenderer skip the faces (a body without any visual shape would get its collision
         # box drawn in grey). tests/sim_backend checks that bare table pixels are white.
         self.table = self._box((half_w * TABLE_OVERSIZE, half_h * TABLE_OVERSIZE, TABLE_THICKNESS / 2),
-                               (cx, cy, -TABLE_THICKNESS / 2), look.TABLE_RGBA[:3] + (0.0,))
+                               (cx, cy, -TABLE_THICKNESS / 2), scene_colours.TABLE_RGBA[:3] + (0.0,))
         # The backplane stands behind everything the fingertip ball can reach.
         front = min(0.0, float(reach[:, 1].min())) - opts.fingertip_radius_m - BACKPLANE_GAP
         top = spec.arm.plane_height + BACKPLANE_RISE
         self.backplane_front_y = front
         self.backplane = self._box((half_w * TABLE_OVERSIZE, BACKPLANE_THICKNESS / 2, top / 2),
-                                   (cx, front - BACKPLANE_THICKNESS / 2, top / 2), look.BACKPLANE_RGBA)
+                                   (cx, front - BACKPLANE_THICKNESS / 2, top / 2), scene_colours.BACKPLANE_RGBA)
         self.arm = ArmBody(c, spec.arm, opts.fingertip_radius_m, spec.rest_pose, opts.motor_force_n_m)
         r = opts.object_radius_m
         # Static: nothing in the world pushes the object (the arm has no collision shapes),
@@ -86,7 +86,7 @@ class SimWorld:
             baseCollisionShapeIndex=pybullet.createCollisionShape(
                 pybullet.GEOM_SPHERE, radius=r, physicsClientId=c),
             baseVisualShapeIndex=pybullet.createVisualShape(
-                pybullet.GEOM_SPHERE, radius=r, rgbaColor=look.OBJECT_RGBA, physicsClientId=c
+                pybullet.GEOM_SPHERE, radius=r, rgbaColor=scene_colours.OBJECT_RGBA, physicsClientId=c
             ),
             basePosition=HIDDEN,
             physicsClientId=c,
@@ -198,11 +198,11 @@ class SimWorld:
             projectionMatrix=self.view.projection_matrix,
             renderer=pybullet.ER_TINY_RENDERER,
             shadow=0,
-            lightDirection=look.LIGHT_DIRECTION,
+            lightDirection=scene_colours.LIGHT_DIRECTION,
             lightColor=(1.0, 1.0, 1.0),
-            lightAmbientCoeff=look.LIGHT_AMBIENT,
-            lightDiffuseCoeff=look.LIGHT_DIFFUSE,
-            lightSpecularCoeff=look.LIGHT_SPECULAR,
+            lightAmbientCoeff=scene_colours.LIGHT_AMBIENT,
+            lightDiffuseCoeff=scene_colours.LIGHT_DIFFUSE,
+            lightSpecularCoeff=scene_colours.LIGHT_SPECULAR,
             flags=pybullet.ER_NO_SEGMENTATION_MASK,
             physicsClientId=self.client,
         )

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from hal.colour import ColourRange, select
+from segmentation.colour import ColourRange, select
 
 W, H = 320, 240
 MIN_AREA_PX, KERNEL_PX = 20, 3

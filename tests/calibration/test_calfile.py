@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from hal.config_error import ConfigError
+from hal.config_schema import ConfigError
 from calibration import calfile
 from calibration.schema import Calibration, CoverCal, JointLimitsCal, RestCal
 

@@ -18,7 +18,7 @@ from calibration.hue import (
     separate,
     shared_hue_deg,
 )
-from hal.colour import ColourRange, find_regions
+from segmentation.colour import ColourRange, find_regions
 from tests.calibration.conftest import (
     KERNEL_PX,
     MIN_AREA_PX,
@@ -101,7 +101,7 @@ def test_candidates_are_the_discs_and_seed_a_proposal() -> None:
 
 def test_check_counts_what_the_run_would_see() -> None:
     """`check` and `find_regions` segment exactly as the run's vision does."""
-    from pointing.vision import VisionParams, detect
+    from pointing.perception.vision import VisionParams, detect
 
     image = scene([Disc((85, 95), 20, ORANGE), Disc((230, 140), 15, PINK), Disc((250, 50), 8, PINK)])
     hand, obj = ColourRange((15.0, 45.0), 0.45, 0.35), ColourRange((305.0, 350.0), 0.45, 0.35)
@@ -178,10 +178,10 @@ def test_two_balls_of_one_colour_cannot_be_separated() -> None:
 @pytest.fixture(scope="module")
 def sim() -> Iterator[object]:
     from hal.registry import open_robot
-    from pointing.config import backend_options, load, robot_spec
+    from pointing.setup.config import load, robot_spec
 
     cfg = load(None)
-    robot = open_robot("sim", robot_spec(cfg), backend_options(cfg))
+    robot = open_robot("sim", robot_spec(cfg), cfg.backend_options)
     try:
         for device in (robot.arm, robot.camera):
             device.configure()
@@ -193,7 +193,7 @@ def sim() -> Iterator[object]:
 
 @pytest.mark.parametrize("object_xy", [(0.15, 0.25), (-0.1, 0.3), (0.05, 0.18)])
 def test_sim_frames_seeded_at_the_true_centres(sim, object_xy) -> None:
-    from pointing.vision_config import vision_params
+    from pointing.setup.build_vision import vision_params
 
     robot, cfg = sim
     params = vision_params(cfg)

@@ -7,7 +7,7 @@ import numpy as np
 
 from calibration.hue import candidate_regions, check
 from calibration.preview import BAD, CANDIDATE, TINTS, mask_preview, save_preview
-from hal.colour import ColourRange
+from segmentation.colour import ColourRange
 from tests.calibration.conftest import KERNEL_PX, MIN_AREA_PX, ORANGE, PINK, Disc, scene
 
 SEG = {"min_area_px": MIN_AREA_PX, "kernel_px": KERNEL_PX}

@@ -11,10 +11,10 @@ import tomli_w
 
 from calibration import calfile
 from calibration.schema import ColourCal, JointLimitsCal
-from pointing.calibration_use import apply
-from pointing.config import load
-from pointing.runner import open_backend
-from pointing.workspace import eye_px, workspace_box_px
+from pointing.setup.calibrated import apply
+from pointing.setup.config import load
+from pointing.run.runner import open_backend
+from pointing.setup.camera_model import eye_px, workspace_box_px
 from tests.pointing.run_helpers import metrics, pointing, short_config
 
 

@@ -11,27 +11,17 @@ import os
 import pytest
 
 from hal.registry import BACKENDS, open_robot
-from pointing.config import backend_options, load, robot_spec
-
-# backend name -> environment variable that must name real hardware, or None
-CONTRACT_BACKENDS: dict[str, str | None] = {
-    "sim": None,
-    "can-emu": None,
-    "serial-emu": None,
-    "can": "POINTING_TEST_CAN_CHANNEL",
-    "serial": "POINTING_TEST_SERIAL_PORT",
-}
-
+from pointing.setup.config import load, robot_spec
 
 def _open(name: str):
-    needs = CONTRACT_BACKENDS[name]
+    needs = BACKENDS[name].device_env
     if needs and not os.environ.get(needs):
         pytest.skip(f"backend {name!r} needs real hardware: set {needs}")
     config = load(None, {"backend": name})
-    return open_robot(name, robot_spec(config), backend_options(config))
+    return open_robot(name, robot_spec(config), config.backend_options)
 
 
-@pytest.fixture(params=[name for name in CONTRACT_BACKENDS if name in BACKENDS])
+@pytest.fixture(params=list(BACKENDS))
 def robot(request):
     robot = _open(request.param)
     yield robot

@@ -53,10 +53,10 @@ point_targets = 3
 def open_backend_named(name: str, overrides: dict | None = None):
     """A backend opened exactly as `pointing run --backend NAME` opens it."""
     from hal.registry import open_robot
-    from pointing.config import backend_options, load, robot_spec
+    from pointing.setup.config import load, robot_spec
 
     config = load(None, {"backend": name, **(overrides or {})})
-    return open_robot(name, robot_spec(config), backend_options(config))
+    return open_robot(name, robot_spec(config), config.backend_options)
 
 
 def assert_short_run_finishes(backend: str, directory: Path) -> dict:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pointing.attempt import AttemptPolicy, boltzmann
+from pointing.learner.attempt import AttemptPolicy, boltzmann
 
 LIMITS = ((math.radians(30), math.radians(110)), (math.radians(60), math.radians(180)))
 

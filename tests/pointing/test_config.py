@@ -6,9 +6,9 @@ import tomllib
 
 import pytest
 
-from hal.config_error import ConfigError
-from pointing.config import as_dict, config_hash, load, robot_spec
-from pointing.defaults import render_defaults
+from hal.config_schema import ConfigError
+from pointing.setup.config import as_dict, config_hash, load, robot_spec
+from pointing.setup.defaults import render_defaults
 
 BAD = [
     ("unknown top-level key", "colour = 1\n", "colour", "unknown key"),
@@ -99,7 +99,7 @@ def test_design_keys_and_units_are_where_design_md_says(tmp_path):
 
 def test_hash_covers_only_what_differs_from_the_defaults(tmp_path) -> None:
     """A key added later with a default that keeps the old behaviour must not orphan old runs."""
-    from pointing.config import config_hash
+    from pointing.setup.config import config_hash
 
     explicit = tmp_path / "explicit.toml"
     explicit.write_text("seed = 0\n[learner]\nepisodes = 30\n")

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pointing.habituation import Habituation, Saturation
+from pointing.learner.habituation import Habituation, Saturation
 
 
 def familiar(n: int) -> Habituation:

@@ -1,6 +1,6 @@
 import pytest
 
-from pointing.lcas import REST_ON_SATURATION, Event, Stage, next_stage
+from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
 
 
 def test_the_paper_sequence_a_to_f():

@@ -9,8 +9,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from pointing.mran import MRAN, NotFittedError, read_npz
-from pointing.scaling import BoxScaler, RangeScaler
+from pointing.learner.mran import MRAN, NotFittedError, read_npz
+from pointing.learner.scaling import BoxScaler, RangeScaler
 
 # --- the paper's arm, in the MRAN's scaled units (DESIGN.md section 4) ------------------------
 
@@ -424,7 +424,7 @@ def test_load_refuses_a_file_that_is_not_an_npz(tmp_path) -> None:
 
 
 def test_a_replayed_sample_never_grows_but_still_learns():
-    from pointing.mran import MRAN
+    from pointing.learner.mran import MRAN
 
     model = MRAN()
     model.partial_fit(np.array([0.0, 0.0]), np.array([0.5, 0.5]))

@@ -1,4 +1,4 @@
-from pointing.paper_check import error_recovery, neurons_after_episodes, summary
+from pointing.run.paper_check import error_recovery, neurons_after_episodes, summary
 
 
 def _metrics():

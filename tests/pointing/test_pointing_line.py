@@ -9,12 +9,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hal.config_error import ConfigError
+from hal.config_schema import ConfigError
 from hal.geometry import PointingCriterion, forward
-from pointing.config import load, robot_spec
-from pointing.experiment import pointing_line
-from pointing.runner import open_backend
-from pointing.workspace import eye_px, workspace_box_px
+from pointing.setup.config import load, robot_spec
+from pointing.run.experiment import pointing_line
+from pointing.run.runner import open_backend
+from pointing.setup.camera_model import eye_px, workspace_box_px
 
 SPAN = (0.5, 2.0)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pointing.experiment import rehearsal_index
+from pointing.run.experiment import rehearsal_index
 
 
 def _memory(points: list[tuple[float, float]]) -> list[dict]:

@@ -87,7 +87,7 @@ def test_a_camera_fault_stops_the_arm_keeps_the_state_and_the_run_resumes(tmp_pa
     assert "sim-camera: camera disappeared" in done.stderr
     events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
     assert events[-1]["kind"] == "fault" and events[-1]["device"] == "sim-camera"
-    from pointing.checkpoint import read
+    from pointing.run.checkpoint import read
 
     kept = read(run_dir / "checkpoint.npz")
     assert kept.meta["state"]["iteration"] > 0 and kept.meta["world"] is None

@@ -121,9 +121,9 @@ def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
     and eye, and learns to point from them."""
     from pathlib import Path
 
-    from pointing.config import load
-    from pointing.runner import open_backend
-    from pointing.workspace import eye_px, workspace_box_px
+    from pointing.setup.config import load
+    from pointing.run.runner import open_backend
+    from pointing.setup.camera_model import eye_px, workspace_box_px
 
     other = Path(__file__).parents[2] / "docs" / "other-arm.toml"
     config = short_config(tmp_path, other.read_text())

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pointing.mran import MRAN
-from pointing.scaling import BoxScaler, RangeScaler
-from pointing.sensorimotor import SensorimotorMap
+from pointing.learner.mran import MRAN
+from pointing.learner.scaling import BoxScaler, RangeScaler
+from pointing.learner.sensorimotor import SensorimotorMap
 
 finite = st.floats(-1e4, 1e4, allow_nan=False)
 

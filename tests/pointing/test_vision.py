@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pointing.config import load
-from pointing.vision import (
+from pointing.setup.config import load
+from pointing.perception.vision import (
     DEG_PER_HUE_UNIT,
     Blob,
     BlobTrack,
@@ -29,7 +29,7 @@ from pointing.vision import (
     detect,
     hue_lut,
 )
-from pointing.vision_config import vision_params
+from pointing.setup.build_vision import vision_params
 
 W, H = 640, 480
 BGR = tuple[int, int, int]

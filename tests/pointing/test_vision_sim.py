@@ -10,9 +10,9 @@ import pytest
 
 from hal.geometry import elbow, forward
 from hal.registry import Robot, RobotSpec, open_robot
-from pointing.config import backend_options, load, robot_spec
-from pointing.vision import check_cover, detect
-from pointing.vision_config import vision_params
+from pointing.setup.config import load, robot_spec
+from pointing.perception.vision import check_cover, detect
+from pointing.setup.build_vision import vision_params
 from sim_backend.options import Options
 
 POSES = 200
@@ -25,7 +25,7 @@ LINK_HALF_WIDTH_M = 0.005
 def sim() -> Iterator[tuple[Robot, RobotSpec, Options]]:
     cfg = load(None)
     spec = robot_spec(cfg)
-    options = backend_options(cfg)
+    options = cfg.backend_options
     robot = open_robot("sim", spec, options)
     try:
         robot.arm.configure()

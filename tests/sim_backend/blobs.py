@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pointing.config import ColourConfig
+from pointing.setup.config import ColourConfig
 
 
 def hsv(image: np.ndarray) -> np.ndarray:

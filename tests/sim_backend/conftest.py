@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 
 from hal.registry import Robot, RobotSpec
-from pointing.config import backend_options, load, robot_spec
+from pointing.setup.config import load, robot_spec
 from sim_backend.backend import open_robot
 from sim_backend.options import Options
 from sim_backend.world import SimWorld
@@ -28,7 +28,7 @@ OTHER_ARM: dict[str, Any] = {
 def build(overrides: dict[str, Any] | None = None) -> tuple[RobotSpec, Options]:
     """The spec and options exactly as the product builds them."""
     cfg = load(None, overrides)
-    return robot_spec(cfg), backend_options(cfg)
+    return robot_spec(cfg), cfg.backend_options
 
 
 @pytest.fixture(scope="module")

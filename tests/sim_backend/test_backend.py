@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hal.lifecycle import LifecycleState
-from hal.registry import open_robot, section_name
+from hal.registry import BACKENDS, open_robot
 from hal.safety import SafeArm
 from sim_backend import backend
 from sim_backend.arm import SimArm
@@ -17,7 +17,8 @@ def test_registry_opens_the_sim_robot_unconfigured() -> None:
     spec, options = build()
     robot = open_robot("sim", spec, options)
     try:
-        assert robot.name == "sim" and section_name("sim") == backend.SECTION == "sim"
+        assert robot.name == "sim" and BACKENDS["sim"].section == "sim"
+        assert BACKENDS["sim"].options_model is backend.Options
         assert isinstance(robot.arm, SafeArm) and isinstance(robot.arm.arm, SimArm)
         assert isinstance(robot.camera, SimCamera)
         assert isinstance(robot.demonstrator, ScriptedDemonstrator)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hal.geometry import forward
-from pointing.config import VisionConfig, load
+from pointing.setup.config import VisionConfig, load
 from sim_backend.world import SimWorld
 from tests.sim_backend.blobs import centroid, hsv, mask
 

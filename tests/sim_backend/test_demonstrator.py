@@ -127,9 +127,9 @@ def test_watch_without_object_is_false(robot: Robot) -> None:
 
 
 def robot_options():
-    from pointing.config import backend_options, load
+    from pointing.setup.config import load
 
-    return backend_options(load(None))
+    return load(None).backend_options
 
 
 def test_a_stricter_demonstrator_waits_for_a_clearer_gesture(world: SimWorld) -> None:

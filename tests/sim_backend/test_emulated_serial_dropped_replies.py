@@ -13,8 +13,8 @@ import json
 
 import pytest
 
-import pointing.runner
-from pointing.cli import main
+import pointing.run.runner
+from pointing.cli.main import main
 
 pytestmark = pytest.mark.slow
 
@@ -33,13 +33,13 @@ STAGES = {"a_babbling", "b_reach_in_range", "c_attempt", "d_random", "e_interact
 
 def test_a_full_run_with_five_percent_dropped_replies_finishes(tmp_path, monkeypatch):
     robots = []
-    open_robot = pointing.runner.open_robot
+    open_robot = pointing.run.runner.open_robot
 
     def kept(*args, **kwargs):
         robots.append(open_robot(*args, **kwargs))
         return robots[-1]
 
-    monkeypatch.setattr(pointing.runner, "open_robot", kept)
+    monkeypatch.setattr(pointing.run.runner, "open_robot", kept)
     config = tmp_path / "dropped.toml"
     config.write_text(CONFIG)
     out = tmp_path / "run"

@@ -1,0 +1,148 @@
+"""Registry entry of the `can` backend: the arm on six CiA 402 drives over CANopen.
+
+    [can]
+    interface = "socketcan"          # python-can interface; leave out to use python-can's own
+    channel = "can0"                 #   config file / CAN_INTERFACE, CAN_CHANNEL, CAN_BITRATE
+    bitrate = 1000000
+    node_ids = [1, 2, 3, 4, 5, 6]    # J1, J2, then the four held joints
+    counts_per_rev = [4096, 4096, 4096, 4096, 4096, 4096]
+    gear_ratio = [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    direction = [1, 1, 1, 1, 1, 1]
+    zero_offset_counts = [0, 0, 0, 0, 0, 0]
+    [can.camera]
+    kind = "usb"                     # or "file" to replay a recording
+    device = "/dev/v4l/by-id/usb-046d_HD_Pro_Webcam_C920-video-index0"
+
+`open_robot` gives the lab's robot: this arm, the camera over the table and the person at the
+keyboard as the demonstrator.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field, field_validator
+
+from firmware_iface.cia402 import JointScaling
+from hal.lab.cia402_arm import Cia402Arm
+from hal.lab.camera_options import CameraOptions, UsbCameraOptions
+from hal.config_schema import Strict
+from hal.lab.robot import lab_robot
+from hal.registry import Robot, RobotSpec
+from hal.safety import SafeArm
+
+__all__ = ["DriveOptions", "Options", "open_arm", "open_robot"]
+
+Six = tuple[int, int, int, int, int, int]
+SixF = tuple[float, float, float, float, float, float]
+
+
+class DriveOptions(Strict):
+    """What the host must know about the drives: node ids, scaling, timeouts."""
+
+    node_ids: Six = Field(
+        (1, 2, 3, 4, 5, 6),
+        description="CANopen node ids: J1, J2, then the four held joints (ours)"
+    )
+    counts_per_rev: Six = Field(
+        (4096,) * 6,
+        description="encoder counts per motor revolution, per node (drive)"
+    )
+    gear_ratio: SixF = Field((100.0,) * 6, description="motor turns per joint turn, per node (gearbox)")
+    direction: Six = Field(
+        (1,) * 6,
+        description="+1 when counts grow with the joint angle, -1 otherwise (calibration)"
+    )
+    zero_offset_counts: Six = Field(
+        (0,) * 6,
+        description="position actual at joint angle 0, per node (calibration)"
+    )
+    held_margin_deg: float = Field(
+        2.0, gt=0.0, le=20.0,
+        description="0x607D of a held joint: hold +- this, deg (ours)"
+    )
+    sdo_timeout_s: float = Field(0.3, gt=0.0, le=5.0, description="wait for one SDO reply, s (ours)")
+    sdo_attempts: int = Field(3, ge=1, le=10, description="SDO tries before a fault (ours)")
+    heartbeat_timeout_s: float = Field(0.3, gt=0.0, le=10.0, description="drive silence tolerated, s (ours)")
+    state_timeout_s: float = Field(1.0, gt=0.0, le=10.0, description="to reach a 402 state, s (ours)")
+    setpoint_ack_timeout_s: float = Field(
+        0.5, gt=0.0, le=5.0,
+        description="for a set-point acknowledge, s (ours)"
+    )
+
+    @field_validator("node_ids")
+    @classmethod
+    def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(not 1 <= i <= 126 for i in v):
+            raise ValueError(f"node ids must be in 1..126 (127 is the host), got {list(v)}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"node ids must be distinct, got {list(v)}")
+        return v
+
+    @field_validator("counts_per_rev")
+    @classmethod
+    def _counts(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(c <= 0 for c in v):
+            raise ValueError(f"counts per revolution must be positive, got {list(v)}")
+        return v
+
+    @field_validator("gear_ratio")
+    @classmethod
+    def _gears(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if any(not g > 0 for g in v):
+            raise ValueError(f"gear ratios must be positive, got {list(v)}")
+        return v
+
+    @field_validator("direction")
+    @classmethod
+    def _directions(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(d not in (1, -1) for d in v):
+            raise ValueError(f"each direction must be 1 or -1, got {list(v)}")
+        return v
+
+    def scalings(self) -> tuple[JointScaling, ...]:
+        return tuple(JointScaling(c, g, d, z) for c, g, d, z in
+                     zip(self.counts_per_rev, self.gear_ratio, self.direction, self.zero_offset_counts))
+
+    def arm_kwargs(self) -> dict[str, Any]:
+        return {
+            "node_ids": self.node_ids,
+            "scalings": self.scalings(),
+            "held_margin_deg": self.held_margin_deg,
+            "timeouts": {
+                "SDO_TIMEOUT": self.sdo_timeout_s,
+                "SDO_ATTEMPTS": self.sdo_attempts,
+                "HEARTBEAT_TIMEOUT": self.heartbeat_timeout_s,
+                "STATE_TIMEOUT": self.state_timeout_s,
+                "SETPOINT_ACK_TIMEOUT": self.setpoint_ack_timeout_s,
+            },
+        }
+
+
+class Options(DriveOptions):
+    camera: CameraOptions = Field(default_factory=UsbCameraOptions, description="the camera over the table")
+    interface: str | None = Field(
+        None,
+        description="python-can interface; None: python-can's config/env (python-can)"
+    )
+    channel: str | None = Field(
+        None,
+        description="python-can channel, e.g. can0; None: python-can's config/env (python-can)"
+    )
+    bitrate: int | None = Field(
+        None, gt=0, le=1_000_000,
+        description="bit rate, bit/s; the drives' own must match (CAN)"
+    )
+
+
+def open_arm(spec: RobotSpec, options: Options) -> SafeArm:
+    """The CiA 402 arm behind its safety layer, unconfigured; a wall-clock watchdog thread runs."""
+    arm = Cia402Arm(spec.arm, interface=options.interface, channel=options.channel,
+                    bitrate=options.bitrate, **options.arm_kwargs())
+    return SafeArm(arm, spec.safety, watchdog_thread=True)
+
+
+def open_robot(spec: RobotSpec, options: Options) -> Robot:
+    """The lab's robot: the CiA 402 arm, the USB camera (or a recording) and the person at the
+    keyboard as the demonstrator. Devices come back unconfigured."""
+    return lab_robot("can", spec, open_arm(spec, options), options.camera)

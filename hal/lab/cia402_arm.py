@@ -1,0 +1,321 @@
+"""The arm on six CiA 402 drives over CANopen, behind the HAL's Arm template.
+
+Six nodes on one CAN bus: the first two move J1 and J2 (table convention radians), the other
+four are held at their hold positions. The host side is `firmware_iface.cia402.Cia402Client`
+(canopen's BaseNode402): NMT start-up, PDO mapping (SDO fallback), profile position mode.
+
+* configure: connect the network (python-can config: interface, channel, bitrate; with
+  interface None python-can's own config files and CAN_INTERFACE / CAN_CHANNEL variables
+  apply), NMT reset + start-up of every node, heartbeats, PDOs, profile position mode, and the
+  calibrated ArmSpec limits written into each drive's software position limits 0x607D (held
+  joints: hold +- held_margin), a second safety layer under `hal.safety.SafeArm`. The power
+  stages stay off (SWITCH ON DISABLED).
+* activate: held joints checked, then every drive to OPERATION ENABLED with its target staged
+  at its measured position (nothing jumps); held drives get their hold set-point.
+* `_stop` is a CiA 402 QUICK STOP (controlword 0x0002), not "target := actual": the drive
+  brakes on its own quick-stop deceleration and stays in QUICK STOP ACTIVE, holding, without
+  needing a fresh position read (which a bus fault may make impossible or stale) and without
+  the profile generator swinging back to a read-out taken while still moving. A command after
+  a stop (no fault latched) re-enables the drives from where they stand.
+* close: quick stop, power stages off (SWITCH ON DISABLED), network disconnected.
+
+Every error the client raises (EMCY, heartbeat lost or NMT change, drive FAULT, SDO timeouts
+past their retries, CAN send errors such as bus-off) becomes `hal.errors.DeviceFault` naming
+the bus (interface and channel), the node id and what happened, after the arm is stopped.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+
+import can
+import numpy as np
+
+from firmware_iface.cia402 import Cia402Client, Cia402Error, JointScaling, JointSpec
+from hal.arm import Arm
+from hal.clock import Clock
+from hal.config_schema import ConfigError
+from hal.errors import DeviceFault, HeldJointError, LifecycleError
+from hal.spec import ArmSpec
+
+
+def joint_specs(spec: ArmSpec, node_ids: Sequence[int], scalings: Sequence[JointScaling],
+                held_margin: float) -> tuple[JointSpec, ...]:
+    """Commanded joints limited to the calibrated limits, held ones to hold +- margin."""
+    n = len(spec.joint_names)
+    joints = [JointSpec(name, node_ids[k], scalings[k], (lim.lower, lim.upper))
+              for k, (name, lim) in enumerate(zip(spec.joint_names, spec.limits))]
+    for k, (name, hold) in enumerate(spec.held.items(), start=n):
+        joints.append(JointSpec(name, node_ids[k], scalings[k],
+                                (hold - held_margin, hold + held_margin), commanded=False,
+                                hold_rad=hold))
+    return tuple(joints)
+
+
+class Cia402Arm(Arm):
+    """J1, J2 and four held joints on six CiA 402 drives (profile position mode).
+
+    `node_ids` and `scalings` list the active joints first (`spec.joint_names` order), then the
+    held ones (`spec.held` order). Either pass `bus` (an open python-can bus, which the arm
+    does not shut down) or the python-can `interface`, `channel`, `bitrate`.
+    """
+
+    def __init__(
+        self,
+        spec: ArmSpec,
+        *,
+        interface: str | None = None,
+        channel: str | None = None,
+        bitrate: int | None = None,
+        bus: can.BusABC | None = None,
+        node_ids: Sequence[int] = (1, 2, 3, 4, 5, 6),
+        scalings: Sequence[JointScaling] | None = None,
+        held_margin_deg: float = 2.0,
+        timeouts: dict[str, float] | None = None,
+        clock: Clock | None = None,
+        name: str | None = None,
+        heartbeat_clock: Callable[[], float] | None = None,
+        host_heartbeat: str = "thread",
+        identity_channel: str | None = None,
+    ) -> None:
+        self.bus_name = f"CAN bus {interface or 'default interface'} channel {channel or 'default'}"
+        super().__init__(spec, clock, name or f"cia402-arm {interface or ''}:{channel or ''}")
+        self.held_names = tuple(spec.held)
+        self.all_names = tuple(spec.joint_names) + self.held_names
+        n = len(self.all_names)
+        node_ids = tuple(int(i) for i in node_ids)
+        scalings = tuple(scalings) if scalings is not None else (JointScaling(),) * n
+        for what, values in (("node_ids", node_ids), ("scalings", scalings)):
+            if len(values) != n:
+                raise ConfigError("can", what, f"needs {n} entries ({', '.join(self.all_names)}), "
+                                               f"got {len(values)}")
+        if len(set(node_ids)) != n:
+            raise ConfigError("can", "node_ids", f"node ids must be distinct, got {list(node_ids)}")
+        self.node_ids = node_ids
+        self.held_margin = math.radians(held_margin_deg)
+        try:
+            self.joints = joint_specs(spec, node_ids, scalings, self.held_margin)
+        except Cia402Error as exc:
+            raise ConfigError("can", "node_ids", str(exc)) from None
+        self._bus_kwargs = {k: v for k, v in
+                            (("interface", interface), ("channel", channel), ("bitrate", bitrate))
+                            if v is not None}
+        self._bus = bus
+        self._timeouts = dict(timeouts or {})
+        self._host_heartbeat = host_heartbeat
+        self._identity_channel = identity_channel  # an emulator's channel may change every run
+        self._drive_identity: dict[int, dict[str, int]] = {}
+        self._heartbeat_clock = heartbeat_clock or time.monotonic
+        self.client: Cia402Client | None = None
+        self._fault: DeviceFault | None = None
+        self._stopped = False
+        self._sent: dict[int, int] = {}  # last set-point per node, so a repeat is not re-sent
+        self.stops = 0
+
+    @property
+    def fault(self) -> DeviceFault | None:
+        """The fault that stopped the arm, until the next activation clears it."""
+        return self._fault
+
+    @property
+    def limits_counts(self) -> dict[int, tuple[int, int]]:
+        """What configure writes into each node's 0x607D."""
+        return {j.node_id: j.limits_counts for j in self.joints}
+
+    def identity(self) -> dict[str, str]:
+        """The bus (python-can interface and channel, as given or as python-can's config
+        resolves them), the node ids, and each drive's identity object 0x1018 (vendor,
+        product, revision, serial), read at configuration (or now, before that)."""
+        if any(j.node_id not in self._drive_identity for j in self.joints):
+            if self.client is not None and self.client.connected:
+                self._read_identities(self.client)
+            else:
+                # Never beats: a drive that still has a consumer time set must not start
+                # supervising a host that is gone again in a moment.
+                client = Cia402Client(self.joints, bus=self._bus, timeouts=self._timeouts,
+                                      host_heartbeat="manual", **self._bus_kwargs)
+                try:
+                    with self._faults("connect"):
+                        client.connect()
+                    self._read_identities(client)
+                finally:
+                    client.close()
+        interface, channel = self._bus_names()
+        out = {"arm": "cia402", "arm.interface": interface, "arm.channel": channel,
+               "arm.node_ids": ",".join(str(n) for n in self.node_ids)}
+        for nid in self.node_ids:
+            out[f"arm.node{nid}"] = " ".join(f"{k}=0x{v:08X}" for k, v in self._drive_identity[nid].items())
+        return out
+
+    def _bus_names(self) -> tuple[str, str]:
+        given = {k: v for k, v in self._bus_kwargs.items() if k in ("interface", "channel")}
+        if len(given) < 2:
+            try:
+                resolved = can.util.load_config(config=dict(given))
+                given = {"interface": resolved.get("interface"), "channel": resolved.get("channel"), **given}
+            except can.CanError:
+                pass
+        channel = self._identity_channel or given.get("channel")
+        return str(given.get("interface") or "default"), str(channel if channel is not None else "default")
+
+    def _read_identities(self, client: Cia402Client) -> None:
+        for joint in self.joints:
+            with self._faults("read of the identity object (0x1018)", joint.node_id):
+                self._drive_identity[joint.node_id] = client.identity(joint.name)
+
+    # --- lifecycle hooks --------------------------------------------------------------------
+
+    def _on_configure(self) -> None:
+        try:
+            self.client = Cia402Client(
+                self.joints, bus=self._bus, now=self._heartbeat_clock, timeouts=self._timeouts,
+                host_heartbeat=self._host_heartbeat, **self._bus_kwargs)
+        except Cia402Error as exc:
+            raise ConfigError("can", "node_ids", str(exc)) from None
+        try:
+            with self._faults("connect"):
+                self.client.connect()
+            for joint in self.joints:
+                with self._faults(f"NMT start-up and configuration of node {joint.node_id}",
+                                  joint.node_id):
+                    self.client.bring_up(joint.name, enable=False)
+            self._read_identities(self.client)
+            self._read_positions()
+        except Exception:
+            self._close_client()
+            raise
+
+    def _on_activate(self) -> None:
+        positions, held = self._read_positions()
+        for name, hold in self.spec.held.items():
+            if abs(held[name] - hold) > self.held_margin:
+                nid = self.node_ids[self.all_names.index(name)]
+                raise HeldJointError(
+                    self.device_name,
+                    f"held joint {name} (node {nid} on {self.bus_name}) at "
+                    f"{math.degrees(held[name]):.2f} deg, hold position {math.degrees(hold):.2f} "
+                    "deg: put it there with the drive disabled before activating")
+        client = self._require_client()
+        self._fault = None
+        self._sent.clear()
+        with self._faults("fault reset and enable (OPERATION ENABLED, profile position)"):
+            client.fault_reset()
+            client.enable()  # each target staged at the measured position first
+            for name in self.held_names:
+                client.hold(name, self.spec.held[name])
+        self._stopped = False
+        self._enabled = True
+        self._write_positions(positions)
+
+    def _on_deactivate(self) -> None:
+        self._stop()
+        self._power_off()
+        self._enabled = False
+
+    def _on_close(self) -> None:
+        if self.client is not None:
+            if self._enabled:
+                self._stop()
+            self._power_off()
+            self._enabled = False
+        self._close_client()
+
+    # --- the Arm template ---------------------------------------------------------------------
+
+    def _read_positions(self) -> tuple[np.ndarray, dict[str, float]]:
+        client = self._require_client()
+        with self._faults("read of position actual (0x6064)"):
+            rad = client.read()
+        active = np.array([rad[name] for name in self.spec.joint_names])
+        return active, {name: rad[name] for name in self.held_names}
+
+    def _write_positions(self, positions: np.ndarray) -> None:
+        if self._fault is not None:
+            raise DeviceFault(self.device_name,
+                              f"stopped after a fault, reactivate first: {self._fault.message}")
+        client = self._require_client()
+        if self._stopped:
+            self._sent.clear()
+            with self._faults("re-enable after a quick stop"):
+                client.enable(self.spec.joint_names)
+            self._stopped = False
+        for joint, q in zip(self.joints, np.asarray(positions, dtype=float)):
+            low, high = joint.limits_rad
+            rad = min(max(float(q), low), high)
+            counts = joint.scaling.to_counts(rad)
+            with self._faults("set-point to target position (0x607A)", joint.node_id):
+                if self._sent.get(joint.node_id) == counts:
+                    client.check()  # the same set-point again: only look for news
+                    continue
+                client.command(joint.name, rad)
+            self._sent[joint.node_id] = counts
+
+    def _stop(self) -> None:
+        """Quick stop of every drive (see the module doc). Never raises."""
+        self.stops += 1
+        self._stopped = True
+        self._sent.clear()
+        if self.client is None:
+            return
+        try:
+            self.client.quick_stop_all()
+        except (Cia402Error, can.CanError, OSError):
+            pass  # a faulted or silent drive has already stopped or cannot hear us
+
+    def _set_enabled(self, enabled: bool) -> None:
+        client = self._require_client()
+        if enabled:
+            self._sent.clear()
+            with self._faults("enable (OPERATION ENABLED)"):
+                client.enable()
+            self._stopped = False
+        else:
+            self._power_off()
+
+    # --- internals ------------------------------------------------------------------------------
+
+    def _power_off(self) -> None:
+        if self.client is None:
+            return
+        for name in self.all_names:
+            try:
+                self.client.disable([name])
+            except (Cia402Error, can.CanError, OSError):
+                pass
+
+    def _require_client(self) -> Cia402Client:
+        if self.client is None:
+            raise LifecycleError(self.device_name, f"{self.bus_name} not connected")
+        return self.client
+
+    def _close_client(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.close()
+            except Exception:  # noqa: BLE001 - a vanished bus is already closed
+                pass
+            self.client = None
+
+    @contextmanager
+    def _faults(self, action: str, node_id: int | None = None) -> Iterator[None]:
+        """What the client raises (after its retries) -> DeviceFault naming bus and node."""
+        try:
+            yield
+        except Cia402Error as exc:
+            nid = exc.node_id if exc.node_id is not None else node_id
+            who = f"node {nid}" if nid is not None else "drives"
+            self._raise(f"{who} on {self.bus_name}: {type(exc).__name__}: {exc.what} "
+                        f"(during {action})", exc)
+        except (can.CanError, OSError) as exc:
+            who = f"node {node_id}" if node_id is not None else "bus"
+            self._raise(f"{who} on {self.bus_name}: CAN error during {action}: {exc}", exc)
+
+    def _raise(self, message: str, cause: BaseException) -> None:
+        fault = DeviceFault(self.device_name, message)
+        if self._enabled:
+            self._fault = fault
+            self._stop()
+        raise fault from cause

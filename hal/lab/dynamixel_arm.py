@@ -1,0 +1,516 @@
+"""The arm on a chain of Dynamixel Protocol 2.0 servos, behind the HAL's Arm template.
+
+Six servos on one serial line: the first two ids move J1 and J2, the other four are held.
+One control cycle is one sync read of every present position plus one sync write of the two
+active goals. The calibrated limits are also written into each servo's own min/max position
+limit registers at configuration (torque off), so the servo refuses to go outside them even
+if the host misbehaves: a second safety layer under `hal.safety.SafeArm`.
+
+Every error of the line or of a servo that survives the client's retries becomes a
+`hal.errors.DeviceFault` naming the port, the servo id and what happened, after the arm has
+been stopped (goal := last known present position; a servo with a hardware alert has already
+dropped its torque). Retried errors are counted in `stats`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Iterator
+
+import numpy as np
+import serial
+
+from firmware_iface.dynamixel import (
+    ChecksumError,
+    ClientStats,
+    DynamixelClient,
+    DynamixelError,
+    HardwareAlert,
+    ModelSpec,
+    PingResult,
+    ResponseTimeout,
+    StatusError,
+    TransientError,
+    XM430_W350,
+)
+from firmware_iface.dynamixel.control_table import hardware_error_names
+from hal.arm import Arm
+from hal.clock import Clock
+from hal.config_schema import ConfigError
+from hal.errors import DeviceFault, HeldJointError, LifecycleError
+from hal.spec import ArmSpec
+
+
+@dataclass(frozen=True)
+class JointCalibration:
+    """How one joint's angle (rad, table convention for J1/J2) maps to its servo's ticks."""
+
+    id: int
+    zero_offset_ticks: int  # the tick the joint angle 0 sits at
+    direction: int  # +1: ticks grow with the angle, -1: they fall
+    ticks_per_rev: int = 4096
+
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            raise ValueError(f"direction of servo id {self.id} must be +1 or -1, got {self.direction}")
+
+    @property
+    def ticks_per_rad(self) -> float:
+        return self.ticks_per_rev / (2.0 * math.pi)
+
+    def to_ticks(self, radians: float) -> float:
+        return self.zero_offset_ticks + self.direction * radians * self.ticks_per_rad
+
+    def to_radians(self, ticks: float) -> float:
+        return self.direction * (ticks - self.zero_offset_ticks) / self.ticks_per_rad
+
+
+@dataclass
+class FaultCounters:
+    """What the arm itself saw, beside the client's line counters (`DynamixelArm.stats`)."""
+
+    device_faults: int = 0
+    sync_read_fallbacks: int = 0  # sync reads that ran out of retries, recovered by single reads
+    stops: int = 0
+    last_fault: str | None = None
+
+
+class DynamixelArm(Arm):
+    """J1, J2 and four held joints on six Dynamixel servos (X series, position mode).
+
+    `ids` lists the active joints' servos first (in `spec.joint_names` order), then the held
+    joints' servos (in `spec.held` order); `zero_offset_ticks` and `directions` follow the
+    same order. `url` is any pyserial URL.
+    """
+
+    def __init__(
+        self,
+        spec: ArmSpec,
+        url: str,
+        *,
+        ids: Sequence[int] = (1, 2, 3, 4, 5, 6),
+        zero_offset_ticks: Sequence[int] | None = None,
+        directions: Sequence[int] | None = None,
+        baudrate: int = 57600,
+        timeout_s: float = 0.1,
+        retries: int = 2,
+        following_error_deg: float = 5.0,
+        stall_timeout_s: float = 0.5,
+        held_margin_deg: float = 2.0,
+        model: ModelSpec = XM430_W350,
+        clock: Clock | None = None,
+        name: str | None = None,
+        open_port: Callable[..., Any] = serial.serial_for_url,
+        identity_port: str | None = None,
+    ) -> None:
+        super().__init__(spec, clock, name or f"dynamixel-arm {url}")
+        self.url = url
+        self.identity_port = identity_port or url  # an emulator's pty changes every run
+        self.model = model
+        self.held_names = tuple(spec.held)
+        self.all_names = tuple(spec.joint_names) + self.held_names
+        n = len(self.all_names)
+        ids = tuple(int(i) for i in ids)
+        offsets = tuple(zero_offset_ticks) if zero_offset_ticks is not None else (model.centre_tick,) * n
+        dirs = tuple(directions) if directions is not None else (1,) * n
+        for what, values in (("ids", ids), ("zero_offset_ticks", offsets), ("directions", dirs)):
+            if len(values) != n:
+                raise ConfigError(
+                    "serial", what, f"needs {n} entries ({', '.join(self.all_names)}), got {len(values)}"
+                )
+        if len(set(ids)) != n:
+            raise ConfigError("serial", "ids", f"servo ids must be distinct, got {list(ids)}")
+        self.calibration = tuple(
+            JointCalibration(i, int(o), int(d), model.ticks_per_rev) for i, o, d in zip(ids, offsets, dirs)
+        )
+        self.ids = ids
+        self.active_ids = ids[: len(spec.joint_names)]
+        self.held_ids = ids[len(spec.joint_names) :]
+        self._baudrate = baudrate
+        self._timeout_s = timeout_s
+        self._retries = retries
+        self._open_port = open_port
+        self.following_error_ticks = math.radians(following_error_deg) * self.calibration[0].ticks_per_rad
+        self.stall_timeout_s = stall_timeout_s
+        self.held_margin = math.radians(held_margin_deg)
+        self.client: DynamixelClient | None = None
+        self.limit_ticks: dict[int, tuple[int, int]] = {}
+        self.counters = FaultCounters()
+        self._last_stats = ClientStats()
+        self._pinged: dict[int, PingResult] = {}
+        self._present: dict[int, int] = {}
+        self._goal: dict[int, int] = {}
+        self._stall: dict[int, tuple[float, int]] = {}
+        self._fault: DeviceFault | None = None
+
+    # --- what tests and logs look at ----------------------------------------------------------
+
+    @property
+    def stats(self) -> ClientStats:
+        """The client's counters: requests, retries, timeouts, checksum errors, failures; after
+        close, those of the last connection."""
+        return self.client.stats if self.client is not None else self._last_stats
+
+    @property
+    def fault(self) -> DeviceFault | None:
+        """The fault that stopped the arm, until the next activation clears it."""
+        return self._fault
+
+    # --- lifecycle hooks --------------------------------------------------------------------
+
+    def identity(self) -> dict[str, str]:
+        """Port (as given), baud rate, servo ids, and each servo's model number and firmware
+        version, pinged at configuration (or now, on a port opened for it, before that)."""
+        if any(i not in self._pinged for i in self.ids):
+            if self.client is not None:
+                self._ping_all(self.client)
+            else:
+                client = self._open_client()
+                try:
+                    self._ping_all(client)
+                finally:
+                    client.close()
+        pinged = [self._pinged[i] for i in self.ids]
+        return {
+            "arm": f"dynamixel {self.model.name}",
+            "arm.port": self.identity_port,
+            "arm.baudrate": str(self._baudrate),
+            "arm.ids": ",".join(str(i) for i in self.ids),
+            "arm.models": ",".join(str(p.model_number) for p in pinged),
+            "arm.firmware": ",".join(str(p.firmware_version) for p in pinged),
+        }
+
+    def _open_client(self) -> DynamixelClient:
+        try:
+            return DynamixelClient(
+                self.url,
+                baudrate=self._baudrate,
+                timeout_s=self._timeout_s,
+                retries=self._retries,
+                spec=self.model,
+                open_port=self._open_port,
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceFault(self.device_name, f"cannot open serial port {self.url}: {exc}") from None
+
+    def _ping_all(self, client: DynamixelClient) -> None:
+        for cal in self.calibration:
+            try:
+                self._pinged[cal.id] = client.ping(cal.id)
+            except (DynamixelError, serial.SerialException, OSError) as exc:
+                raise DeviceFault(self.device_name, f"servo id {cal.id} on {self.url}: ping failed: {exc}") from exc
+
+    def _on_configure(self) -> None:
+        self.client = self._open_client()
+        try:
+            for cal in self.calibration:
+                with self._faults(cal.id, "ping"):
+                    found = self.client.ping(cal.id)
+                self._pinged[cal.id] = found
+                if found.model_number != self.model.model_number:
+                    raise DeviceFault(
+                        self.device_name,
+                        f"servo id {cal.id} is model {found.model_number}, expected "
+                        f"{self.model.name} (model {self.model.model_number})",
+                    )
+                self._check_hardware_error(cal.id)
+            for cal, (low, high) in zip(self.calibration, self._limits_rad()):
+                min_ticks, max_ticks = self._limit_ticks(cal, low, high)
+                with self._faults(cal.id, "configuration (torque off, position mode, limits)"):
+                    self.client.set_torque(cal.id, False)
+                    self.client.set_position_mode(cal.id)
+                    self.client.write_position_limits(cal.id, min_ticks, max_ticks)
+                self.limit_ticks[cal.id] = (min_ticks, max_ticks)
+            self._read_positions()
+        except Exception:
+            self._close_client()
+            raise
+
+    def _on_activate(self) -> None:
+        for device_id in self.ids:
+            self._check_hardware_error(device_id)
+        positions, held = self._read_positions()
+        for name, hold in self.spec.held.items():
+            if abs(held[name] - hold) > self.held_margin:
+                raise HeldJointError(
+                    self.device_name,
+                    f"held joint {name} (servo id {self.ids[self.all_names.index(name)]}) at "
+                    f"{math.degrees(held[name]):.2f} deg, hold position {math.degrees(hold):.2f} deg: "
+                    "put it there with torque off before activating",
+                )
+        self._fault = None
+        self._stall.clear()
+        # Goals: the active joints where they are (nothing jumps), the held ones at their hold.
+        goals = self._active_goal_ticks(positions)
+        for cal, name in zip(self.calibration[len(self.active_ids) :], self.held_names):
+            goals[cal.id] = self._clamp(cal.id, cal.to_ticks(self.spec.held[name]))
+        self._sync_write_goals(goals)
+        self.enable_on_activate()
+
+    def _on_deactivate(self) -> None:
+        self._stop()
+        self._torque(False, strict=False)
+        self._enabled = False
+
+    def _on_close(self) -> None:
+        if self.client is not None:
+            if self._enabled:
+                self._stop()
+            self._torque(False, strict=False)
+            self._enabled = False
+        self._close_client()
+
+    # --- the Arm template ---------------------------------------------------------------------
+
+    def _read_positions(self) -> tuple[np.ndarray, dict[str, float]]:
+        client = self._require_client()
+        try:
+            with self._faults(None, "sync read of present position", ids=self.ids, stop=False, count=False):
+                ticks = client.sync_read_register("present_position", self.ids)
+        except DeviceFault as fault:
+            if not isinstance(fault.__cause__, TransientError):
+                self._raise_fault_again(fault)
+            # A sync read fails when any one of six replies is lost on every attempt; ask each
+            # servo on its own before calling it a fault (counted: `counters.sync_read_fallbacks`).
+            self.counters.sync_read_fallbacks += 1
+            ticks = self._read_each(client)
+        self._present.update(ticks)
+        radians = [cal.to_radians(ticks[cal.id]) for cal in self.calibration]
+        n = len(self.active_ids)
+        if self._enabled:
+            self._supervise_following()
+        return np.array(radians[:n]), dict(zip(self.held_names, radians[n:]))
+
+    def _write_positions(self, positions: np.ndarray) -> None:
+        if self._fault is not None:
+            raise DeviceFault(
+                self.device_name, f"stopped after a fault, reactivate first: {self._fault.message}"
+            )
+        self._sync_write_goals(self._active_goal_ticks(positions))
+
+    def _stop(self) -> None:
+        """Torque hold: goal := present position. Never raises; a dead line keeps the last goal."""
+        self.counters.stops += 1
+        if self.client is None:
+            return
+        saved, self.client.retries = self.client.retries, 0  # a stop must not wait out a dead line
+        try:
+            self._present.update(self.client.sync_read_register("present_position", self.active_ids))
+        except (DynamixelError, serial.SerialException, OSError):
+            pass  # hold where the arm was last seen
+        finally:
+            self.client.retries = saved
+        goals = {i: self._clamp(i, self._present[i]) for i in self.active_ids if i in self._present}
+        try:
+            if goals:
+                self.client.sync_write_register("goal_position", goals)
+                self._goal.update(goals)
+        except (DynamixelError, serial.SerialException, OSError):
+            pass  # nothing more the host can do; a servo that lost the line keeps its last goal
+
+    def _set_enabled(self, enabled: bool) -> None:
+        self._torque(enabled, strict=True)
+        if enabled:
+            self._stall.clear()
+
+    # --- internals ------------------------------------------------------------------------------
+
+    def _require_client(self) -> DynamixelClient:
+        if self.client is None:
+            raise LifecycleError(self.device_name, "serial port not open")
+        return self.client
+
+    def _limits_rad(self) -> list[tuple[float, float]]:
+        limits = [(lim.lower, lim.upper) for lim in self.spec.limits]
+        limits += [(hold - self.held_margin, hold + self.held_margin) for hold in self.spec.held.values()]
+        return limits
+
+    def _limit_ticks(self, cal: JointCalibration, low: float, high: float) -> tuple[int, int]:
+        a, b = sorted((cal.to_ticks(low), cal.to_ticks(high)))
+        # Inward rounding: the servo's own limits never lie outside the calibrated ones.
+        min_ticks, max_ticks = math.ceil(a - 1e-9), math.floor(b + 1e-9)
+        if min_ticks < 0 or max_ticks >= self.model.ticks_per_rev:
+            raise ConfigError(
+                "serial",
+                "zero_offset_ticks",
+                f"servo id {cal.id}: limits [{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg map to "
+                f"ticks [{min_ticks}, {max_ticks}], outside 0..{self.model.ticks_per_rev - 1}; "
+                "choose a zero offset that keeps the joint's range on one turn",
+            )
+        return min_ticks, max_ticks
+
+    def _clamp(self, device_id: int, ticks: float) -> int:
+        low, high = self.limit_ticks[device_id]
+        return int(min(max(round(ticks), low), high))
+
+    def _active_goal_ticks(self, positions: np.ndarray) -> dict[int, int]:
+        return {
+            cal.id: self._clamp(cal.id, cal.to_ticks(float(q)))
+            for cal, q in zip(self.calibration, np.asarray(positions, dtype=float))
+        }
+
+    def _sync_write_goals(self, goals: dict[int, int]) -> None:
+        if not goals:
+            return
+        client = self._require_client()
+        with self._faults(None, "sync write of goal position", ids=list(goals)):
+            client.sync_write_register("goal_position", goals)
+        self._goal.update(goals)
+
+    def _torque(self, enabled: bool, *, strict: bool) -> None:
+        if self.client is None:
+            return
+        saved = self.client.retries
+        if not strict:
+            self.client.retries = 0  # best effort on the way down: never wait out a dead line
+        try:
+            for device_id in self.ids:
+                try:
+                    # Best effort (on the way down) is neither a stop nor a fault to count.
+                    with self._faults(device_id, f"torque {'on' if enabled else 'off'}", stop=enabled,
+                                      count=strict):
+                        self.client.set_torque(device_id, enabled)
+                except DeviceFault:
+                    if strict:
+                        raise
+        finally:
+            self.client.retries = saved
+
+    def _check_hardware_error(self, device_id: int) -> None:
+        client = self._require_client()
+        with self._faults(device_id, "hardware error status read"):
+            bits, names = client.read_hardware_error(device_id)
+        if bits:
+            raise DeviceFault(
+                self.device_name,
+                f"servo id {device_id} has a latched hardware error ({', '.join(names) or hex(bits)}); "
+                "find the cause, then reboot the servo to clear it",
+            )
+
+    def _supervise_following(self) -> None:
+        """A joint that lags its goal and makes no progress for `stall_timeout_s` is stuck."""
+        now = self.clock.now()
+        for device_id in self.active_ids:
+            if device_id not in self._goal:
+                continue
+            present, goal = self._present[device_id], self._goal[device_id]
+            if abs(goal - present) <= self.following_error_ticks:
+                self._stall.pop(device_id, None)
+                continue
+            since, where = self._stall.setdefault(device_id, (now, present))
+            if abs(present - where) > 2:  # still moving toward its goal: restart the window
+                self._stall[device_id] = (now, present)
+            elif now - since > self.stall_timeout_s:
+                cal = self.calibration[self.ids.index(device_id)]
+                self._raise_fault(
+                    device_id,
+                    f"stuck: following error {math.degrees(abs(goal - present) / cal.ticks_per_rad):.1f} deg "
+                    f"with no motion for {now - since:.2f} s (present {present}, goal {goal} ticks)",
+                )
+
+    def _read_each(self, client: DynamixelClient) -> dict[int, int]:
+        ticks: dict[int, int] = {}
+        for device_id in self.ids:
+            try:
+                with self._faults(device_id, "read of present position (after a failed sync read)",
+                                  stop=False, count=False):
+                    ticks[device_id] = client.read_register(device_id, "present_position")
+            except DeviceFault as fault:
+                if not isinstance(fault.__cause__, ResponseTimeout):
+                    self._raise_fault_again(fault)
+                rest = [i for i in self.ids if i not in ticks and i != device_id]
+                silent = [device_id, *self._silent_ids(rest)]
+                who: int | str = silent[0] if len(silent) == 1 else f"ids {silent}"
+                self._raise_fault(
+                    who,
+                    f"no reply to sync read of present position, nor to single reads, within "
+                    f"{client.timeout_s * 1000:.0f} ms after {client.retries} retries",
+                    fault.__cause__,
+                )
+        return ticks
+
+    def _raise_fault_again(self, fault: DeviceFault) -> None:
+        """A fault first raised without stopping or counting: count it, stop, raise it."""
+        self.counters.device_faults += 1
+        self.counters.last_fault = fault.message
+        if self._enabled:
+            self._fault = fault
+            self._stop()
+        raise fault
+
+    def _silent_ids(self, ids: Sequence[int]) -> list[int]:
+        """Which of `ids` do not answer a single read: names the servo behind a sync-read timeout."""
+        client = self._require_client()
+        saved, client.retries = client.retries, 0
+        silent = []
+        try:
+            for device_id in ids:
+                try:
+                    client.read_register(device_id, "present_position")
+                except ResponseTimeout:
+                    silent.append(device_id)
+                except (DynamixelError, serial.SerialException, OSError):
+                    pass
+        finally:
+            client.retries = saved
+        return silent
+
+    def _raise_fault(self, device_id: int | str | None, what: str, cause: BaseException | None = None,
+                     *, stop: bool = True, count: bool = True) -> None:
+        if isinstance(device_id, str):
+            who = f"servo {device_id}"
+        else:
+            who = f"servo id {device_id}" if device_id is not None else "servos"
+        fault = DeviceFault(self.device_name, f"{who} on {self.url}: {what}")
+        if count:
+            self.counters.device_faults += 1
+            self.counters.last_fault = fault.message
+        if stop and self._enabled:
+            self._fault = fault
+            self._stop()
+        raise fault from cause
+
+    @contextmanager
+    def _faults(self, device_id: int | None, action: str, *, ids: Sequence[int] | None = None,
+                stop: bool = True, count: bool = True) -> Iterator[None]:
+        """Turn what the client raises (after its retries) into DeviceFault, arm stopped."""
+        try:
+            yield
+        except (DynamixelError, serial.SerialException, OSError) as exc:
+            who, what = self._describe(exc, device_id, action, ids if count else None)
+            self._raise_fault(who, what, exc, stop=stop, count=count)
+
+    def _describe(self, exc: BaseException, device_id: int | None, action: str,
+                  ids: Sequence[int] | None) -> tuple[int | str | None, str]:
+        """(the servo to blame, what happened) for an error the client gave up on."""
+        if isinstance(exc, HardwareAlert):
+            names = exc.names or (hardware_error_names(exc.hardware_error) if exc.hardware_error else ())
+            return exc.device_id, (
+                f"hardware alert during {action} ({', '.join(names) or 'unknown'}); the servo dropped torque"
+            )
+        if isinstance(exc, StatusError):
+            return exc.device_id, f"status error {exc.number} ({exc.name}) during {action}"
+        if isinstance(exc, ResponseTimeout):
+            who: int | str | None = exc.device_id if exc.device_id is not None else device_id
+            if who is None and ids:
+                silent = self._silent_ids(ids)
+                who = silent[0] if len(silent) == 1 else f"ids {silent or list(ids)}"
+            retries = self._require_client().retries
+            return who, f"no reply to {action} within {exc.timeout_s * 1000:.0f} ms after {retries} retries"
+        if isinstance(exc, ChecksumError):
+            return device_id, f"checksum error during {action} after retries: {exc}"
+        if isinstance(exc, DynamixelError):
+            return device_id, f"{action} failed: {exc}"
+        return device_id, f"serial port error during {action}: {exc}"
+
+    def _close_client(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.close()
+            except Exception:  # noqa: BLE001 - a vanished port is already closed
+                pass
+            self._last_stats = self.client.stats
+            self.client = None

@@ -1,0 +1,128 @@
+"""Registry entry of the `serial` backend: the arm on a Dynamixel Protocol 2.0 chain.
+
+    [serial]
+    port = "/dev/serial/by-id/usb-FTDI_USB__-__Serial_Converter_FT4TFSV1-if00-port0"
+    baudrate = 1000000
+    ids = [1, 2, 3, 4, 5, 6]              # J1, J2, then the four held joints
+    zero_offset_ticks = [1024, 683, 2048, 2048, 2048, 2048]
+    direction = [1, 1, 1, 1, 1, 1]
+    [serial.camera]
+    kind = "usb"                          # or "file" to replay a recording
+    device = "/dev/v4l/by-id/usb-046d_HD_Pro_Webcam_C920-video-index0"
+
+`open_robot` gives the lab's robot: this arm, the camera over the table and the person at the
+keyboard as the demonstrator.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field, field_validator
+
+from hal.lab.camera_options import CameraOptions, UsbCameraOptions
+from hal.config_schema import Strict
+from hal.lab.dynamixel_arm import DynamixelArm
+from hal.lab.robot import lab_robot
+from hal.registry import Robot, RobotSpec
+from hal.safety import SafeArm
+
+__all__ = ["ChainOptions", "Options", "open_arm", "open_robot"]
+
+BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)  # what X-series servos offer
+
+# Joint angle 0 at these ticks keeps the default limits (J1 30..110 deg, J2 60..180 deg) on
+# one turn of 0..4095; the real values come from the calibration wizard.
+DEFAULT_ZERO_OFFSETS = (1024, 683, 2048, 2048, 2048, 2048)
+
+
+class ChainOptions(Strict):
+    """What the host must know about the chain: ids, calibration, timing of the protocol."""
+
+    ids: tuple[int, int, int, int, int, int] = Field(
+        (1, 2, 3, 4, 5, 6), description="servo ids: J1, J2, then the four held joints (ours)"
+    )
+    zero_offset_ticks: tuple[int, int, int, int, int, int] = Field(
+        DEFAULT_ZERO_OFFSETS, description="servo tick at joint angle 0, per id (calibration)"
+    )
+    direction: tuple[int, int, int, int, int, int] = Field(
+        (1, 1, 1, 1, 1, 1), description="+1 when ticks grow with the joint angle, -1 otherwise (calibration)"
+    )
+    timeout_s: float = Field(0.1, gt=0.0, le=5.0, description="wait for a status packet, s (ours)")
+    retries: int = Field(
+        2, ge=0, le=10, description="retries of a lost or garbled reply before a fault (ours)"
+    )
+    following_error_deg: float = Field(
+        5.0, gt=0.0, le=90.0, description="a joint this far from its goal and not moving is stuck, deg (ours)"
+    )
+    stall_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="for this long, s (ours)")
+    held_margin_deg: float = Field(
+        2.0, gt=0.0, le=20.0, description="servo limits of a held joint: hold position +- this, deg (ours)"
+    )
+
+    @field_validator("ids")
+    @classmethod
+    def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(not 0 <= i <= 252 for i in v):
+            raise ValueError(f"servo ids must be in 0..252, got {list(v)}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"servo ids must be distinct, got {list(v)}")
+        return v
+
+    @field_validator("zero_offset_ticks")
+    @classmethod
+    def _offsets(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(not 0 <= t <= 4095 for t in v):
+            raise ValueError(f"zero offsets must be ticks in 0..4095, got {list(v)}")
+        return v
+
+    @field_validator("direction")
+    @classmethod
+    def _directions(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(d not in (1, -1) for d in v):
+            raise ValueError(f"each direction must be 1 or -1, got {list(v)}")
+        return v
+
+    def arm_kwargs(self) -> dict[str, Any]:
+        return {
+            "ids": self.ids,
+            "zero_offset_ticks": self.zero_offset_ticks,
+            "directions": self.direction,
+            "timeout_s": self.timeout_s,
+            "retries": self.retries,
+            "following_error_deg": self.following_error_deg,
+            "stall_timeout_s": self.stall_timeout_s,
+            "held_margin_deg": self.held_margin_deg,
+        }
+
+
+class Options(ChainOptions):
+    port: str = Field(
+        "/dev/ttyUSB0",
+        min_length=1,
+        description="any pyserial URL; prefer a stable /dev/serial/by-id/... path (ours)",
+    )
+    baudrate: int = Field(
+        57600, description="line rate, baud: the servos' Baud Rate register (XM430 default 57600)"
+    )
+    camera: CameraOptions = Field(default_factory=UsbCameraOptions, description="the camera over the table")
+
+    @field_validator("baudrate")
+    @classmethod
+    def _baud(cls, v: int) -> int:
+        if v not in BAUD_RATES:
+            rates = ", ".join(str(b) for b in BAUD_RATES)
+            raise ValueError(f"{v} is not a Dynamixel X-series rate ({rates})")
+        return v
+
+
+def open_arm(spec: RobotSpec, options: Options) -> SafeArm:
+    """The Dynamixel arm behind its safety layer, unconfigured; a wall-clock watchdog thread runs."""
+    arm = DynamixelArm(spec.arm, options.port, baudrate=options.baudrate, **options.arm_kwargs())
+    return SafeArm(arm, spec.safety, watchdog_thread=True)
+
+
+def open_robot(spec: RobotSpec, options: Options) -> Robot:
+    """The lab's robot: the Dynamixel arm, the USB camera (or a recording) and the person at
+    the keyboard as the demonstrator. Devices come back unconfigured."""
+    return lab_robot("serial", spec, open_arm(spec, options), options.camera)

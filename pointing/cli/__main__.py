@@ -1,0 +1,5 @@
+import sys
+
+from pointing.cli.main import main
+
+sys.exit(main())

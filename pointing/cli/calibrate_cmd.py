@@ -1,0 +1,124 @@
+"""`pointing calibrate`: the wizard on a backend, and `--check` of an existing file.
+
+The file is written once, at the end, atomically, with the previous one kept beside it:
+stopping, Ctrl-C or a device fault at any step leaves what was on disk as it was.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from hal.config_schema import ConfigError
+from hal.registry import BACKENDS, Robot
+from calibration import calfile
+from calibration.check import check
+from calibration.context import Context
+from calibration.schema import Calibration
+from calibration.ui import Answers, AutoAnswers, TerminalAnswers
+from calibration.wizard import STEP_NAMES, StepFailed, Stopped, calibrate, parse_steps
+from pointing.setup.calibrated import defaults
+from pointing.setup.config import Config, load
+from pointing.run.runner import open_backend, start_devices
+
+console = Console()
+
+
+def add_parser(sub: argparse._SubParsersAction, add_common) -> None:  # noqa: ANN001 - the CLI's helper
+    p = sub.add_parser("calibrate", help="the calibration wizard (hue ranges, limits, workspace, rest, eye)")
+    add_common(p)
+    p.add_argument("--out", type=Path, default=Path("calibration.toml"), help="the file to write (default: calibration.toml)")
+    p.add_argument("--auto", action="store_true", help="no questions: the backend answers itself (sim, *-emu)")
+    p.add_argument("--steps", help=f"run only these steps, comma-separated: {','.join(STEP_NAMES)}")
+    p.add_argument("--check", type=Path, metavar="FILE", help="validate FILE and re-test it against the setup")
+    p.add_argument("--rehash", action="store_true", help="with --check: accept a hand-edited FILE that passes, and seal it")
+
+
+def main(args: argparse.Namespace) -> int:
+    config = load(args.config, {"backend": args.backend})
+    try:
+        steps = parse_steps(args.steps)
+    except ValueError as exc:
+        raise ConfigError("--steps", args.steps, str(exc)) from None
+    if args.check is not None:
+        return _check(config, args.check, args.rehash)
+    if args.rehash:
+        raise ConfigError("--rehash", "", "only with --check FILE")
+    previous = _previous(args.out)
+    robot = _open(config, args.auto)
+    answers: Answers = AutoAnswers(console) if args.auto else TerminalAnswers(console)
+    try:
+        if previous is not None and previous.devices != robot.identity():
+            answers.say(f"[yellow]{args.out} was made with other devices; starting afresh (it will be kept)[/yellow]")
+            previous = None
+        ctx = Context(robot, defaults(config), answers, _previews(args.out), previous)
+        calibration = calibrate(ctx, steps)
+    except (Stopped, StepFailed) as exc:
+        console.print(f"[red]stopped: {exc}[/red]; {args.out} untouched")
+        return 1
+    except KeyboardInterrupt:
+        console.print(f"\n[red]interrupted[/red]; {args.out} untouched")
+        return 130
+    finally:
+        robot.close()
+    kept = calfile.write(args.out, calibration)
+    console.print(f"wrote {args.out} (sha256 {calfile.content_hash(calibration)[:12]}…)" + (f"; the previous file is now {kept}" if kept else ""))
+    console.print(f"use it: pointing run --backend {config.backend} --calibration {args.out}")
+    return 0
+
+
+def _previous(out: Path) -> Calibration | None:
+    if not out.exists():
+        return None
+    try:
+        return calfile.read(out)
+    except ConfigError as exc:
+        console.print(f"[yellow]{exc}; starting afresh (the file will be kept beside the new one)[/yellow]")
+        return None
+
+
+def _open(config: Config, auto: bool) -> Robot:
+    auto_backends = [d.name for d in BACKENDS.values() if d.simulated]  # a simulated world places its own object
+    if auto and config.backend not in auto_backends:
+        raise ConfigError("--auto", config.backend, "a real arm needs a person to place the object and watch it; "
+                          f"run the wizard without --auto (--auto works on {', '.join(auto_backends)})")
+    robot = open_backend(config)
+    try:
+        start_devices(robot)
+    except BaseException:
+        robot.close()
+        raise
+    return robot
+
+
+def _previews(out: Path) -> Path:
+    return out.with_name(f"{out.stem}-preview")
+
+
+def _check(config: Config, path: Path, rehash: bool) -> int:
+    calibration = calfile.read(path, check_hash=not rehash)
+    robot = _open(config, auto=False)
+    try:
+        ctx = Context(robot, defaults(config), AutoAnswers(Console(quiet=True)), _previews(path), calibration)
+        findings = check(ctx, calibration)
+    finally:
+        robot.close()
+    table = Table(title=f"{path} against the connected {config.backend} setup", title_justify="left")
+    for column in ("item", "recorded", "now", ""):
+        table.add_column(column)
+    for f in findings:
+        table.add_row(f.item, f.recorded, f.now, "[green]ok[/green]" if f.ok else "[red]drifted[/red]")
+    console.print(table)
+    drifted = [f.item for f in findings if not f.ok]
+    if drifted:
+        console.print(f"[red]{len(drifted)} drifted[/red]: {', '.join(drifted)}; re-run those steps "
+                      f"(pointing calibrate --out {path} --steps ...)")
+        return 1
+    if rehash:
+        kept = calfile.write(path, calibration)
+        console.print(f"sealed {path} again; the edited file is kept as {kept}")
+    console.print("everything still holds")
+    return 0

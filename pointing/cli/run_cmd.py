@@ -1,0 +1,220 @@
+"""`pointing run`, `pointing evaluate` and `pointing plots`: the experiment as a user runs it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from hal.config_schema import ConfigError
+from pointing.run import checkpoint as ckpt
+from pointing.run import figures, paper_check
+from pointing.setup.calibrated import apply, load_use
+from pointing.setup.config import Config, config_hash, load, with_values
+from pointing.run.evaluation import evaluate
+from pointing.run.experiment import Experiment, Learner
+from pointing.run.directory import RunDirectory
+from pointing.run.runner import Runner, default_out
+from pointing.learner.sensorimotor import SensorimotorMap
+
+console = Console(stderr=True)
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.fields[stage]:<16}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("episodes · iter {task.fields[iteration]} · neurons {task.fields[neurons]} · "
+                   "G {task.fields[G]:.3f}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not console.is_terminal,
+    )
+
+
+def _evaluator(progress: Progress) -> Any:
+    def run(config: Config, learner: Learner) -> dict[str, Any]:
+        e = config.evaluation
+        task = progress.add_task("evaluate", total=e.reach_targets + e.point_targets, stage="evaluation",
+                                 iteration="-", neurons=learner.sensorimotor.n_units, G=0.0)
+        return evaluate(config, learner.sensorimotor, seed=e.seed, reach_targets=e.reach_targets,
+                        point_targets=e.point_targets, on_target=lambda: progress.advance(task))
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    overrides = {"backend": args.backend, "seed": args.seed}
+    if args.resume is not None:
+        directory = RunDirectory(args.resume)
+        config = directory.load_config()
+        own = directory.calibration()
+        use = None if own is None else load_use(own, args.accept_calibration)
+        if args.calibration is not None and (use is None or load_use(args.calibration, True).sha256 != use.sha256):
+            raise ConfigError(str(args.calibration), "--calibration",
+                              "is not the calibration this run started with; resume without it")
+        if args.config is not None or any(v is not None for v in overrides.values()) or args.episodes:
+            asked = load(args.config or directory.file(RunDirectory.CONFIG), overrides)
+            if args.episodes:
+                asked = _with_episodes(asked, args.episodes)
+            if args.config is not None and use is not None:
+                asked = apply(asked, use.calibration, str(use.source))
+            if config_hash(asked) != config_hash(config):
+                raise ConfigError(str(args.resume), "--resume",
+                                  "the options given differ from the run's own config.toml; resume without them")
+    else:
+        config = load(args.config, overrides)
+        if args.episodes:
+            config = _with_episodes(config, args.episodes)
+        use = None
+        if args.calibration is not None:
+            use = load_use(args.calibration, args.accept_calibration)
+            config = apply(config, use.calibration, str(args.calibration))
+        directory = RunDirectory(args.out or default_out(config))
+    with _progress() as progress:
+        task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0,
+                                 neurons=0, G=1.0)
+
+        def on_tick(experiment: Experiment) -> None:
+            s = experiment.state
+            progress.update(task, completed=s.episode, stage=s.stage, iteration=s.iteration,
+                            neurons=experiment.learner.sensorimotor.n_units, G=experiment.learner.habituation.G)
+
+        runner = Runner(config, directory, calibration=use, on_tick=on_tick, evaluate=_evaluator(progress))
+        outcome = runner.resume() if args.resume is not None else runner.start()
+    if outcome.already_finished:
+        console.print(f"{directory.path}: this run already finished; nothing to resume "
+                      f"(metrics in {directory.file(RunDirectory.METRICS)})")
+        return 0
+    figures.draw_all(outcome.metrics, directory.figures)
+    _summary(outcome.metrics, directory)
+    return 0
+
+
+def _with_episodes(config: Config, episodes: int) -> Config:
+    data = config.model_dump()
+    data["learner"]["episodes"] = episodes
+    return with_values(config, data, "--episodes")
+
+
+def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
+    table = Table(title=f"run {directory.path}  ({m['backend']}, seed {m['seed']}, {m['wall_time_s']:.0f} s)")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_column("paper / target")
+    attempts = m["pointing"]["attempts_per_episode"]
+    paper = paper_check.summary(m)
+    recovery = paper["error_recovery"]
+    rows = [
+        ("neurons at the end of reaching", m["mran"]["neurons_at_reaching_end"], "20 (20 ± 6)"),
+        ("  share present by iteration 250", paper["share_of_reaching_neurons_by_250"], "≥ 0.6"),
+        ("error at iteration 250 / first 50", paper["error_250_over_first_50"], "≤ 0.2"),
+        ("reaching ended at iteration", m["mran"]["reaching_end_iteration"], "~600"),
+        ("neurons added by 10 episodes", paper["neurons_added_by_10_episodes"], "7 (7 ± 4)"),
+        ("neurons at the end", m["mran"]["neurons_final"], "27 (27 ± 7)"),
+        ("error on pointing data: before → peak", f"{recovery['before']} → {recovery['peak']}", "jumps"),
+        ("  iterations until back within 1.5x", recovery["recovered_after"], "≤ 300"),
+        ("stage (b) saturated after stimuli", paper["stage_b_stimuli"], "16 (16 ± 2)"),
+        ("episodes / interactions", f"{m['pointing']['episodes']} / {m['pointing']['interactions']}", ""),
+        ("attempts, first 5 episodes (mean)", _mean(attempts[:5]), "falls"),
+        ("attempts, last 5 episodes (mean)", _mean(attempts[-5:]), "falls"),
+        ("Q moves reached J2 >= 175 deg", _q(m), "≥ 80 % of episodes"),
+    ]
+    e = m.get("evaluation")
+    if e:
+        rows += [
+            ("eval: reach error mean / p95 px", f"{e['reach_error_px']['mean']} / {e['reach_error_px']['p95']}", "≤ 5 mean"),
+            ("eval: reach covered", e["reach_success_rate"], "≥ 0.95"),
+            ("eval: pointing success", e["pointing_success_rate"], "≥ 0.90"),
+            ("eval: pointing angle error mean deg", e["pointing_angle_error_deg"]["mean"], ""),
+        ]
+    for name, value, target in rows:
+        table.add_row(name, str(value), target)
+    console.print(table)
+    console.print(f"metrics: {directory.file(RunDirectory.METRICS)}   figures: {directory.figures}")
+
+
+def _q(m: dict[str, Any]) -> str:
+    q = m["pointing"]["q_moves"]
+    return f"{q['reached_straight_elbow']} of {q['episodes_with_q_moves']} episodes"
+
+
+def _mean(values: list[int]) -> str:
+    return f"{sum(values) / len(values):.1f}" if values else "-"
+
+
+def evaluate_cmd(args: argparse.Namespace) -> int:
+    directory = RunDirectory(args.run_dir)
+    config = directory.load_config()
+    loaded = ckpt.read(directory.checkpoint, config_hash(config))
+    try:
+        sensorimotor = SensorimotorMap.from_arrays(loaded.map_arrays, str(directory.checkpoint))
+    except ValueError as exc:
+        raise ConfigError(str(directory.checkpoint), "", f"checkpoint refused: {exc}") from None
+    if not loaded.meta.get("state", {}).get("finished"):
+        console.print(f"{directory.path}: the run has not finished; evaluating its last checkpoint")
+    e = config.evaluation
+    result = evaluate(
+        config, sensorimotor,
+        seed=e.seed if args.seed is None else args.seed,
+        reach_targets=e.reach_targets if args.reach_targets is None else args.reach_targets,
+        point_targets=e.point_targets if args.point_targets is None else args.point_targets,
+    )
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>26}: {value}")
+    return 0
+
+
+def plots_cmd(args: argparse.Namespace) -> int:
+    directory = RunDirectory(args.run_dir)
+    metrics = directory.finished_metrics()
+    if metrics is None:
+        raise ConfigError(str(directory.file(RunDirectory.METRICS)), "", "missing or not JSON; has the run finished?")
+    for path in figures.draw_all(metrics, directory.figures):
+        print(path)
+    return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction, add_common: Any) -> None:
+    p = sub.add_parser("run", help="run the whole developmental experiment")
+    add_common(p)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--episodes", type=_positive)
+    p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--calibration", type=Path, metavar="FILE", help="calibration.toml from `pointing calibrate`")
+    p.add_argument("--accept-calibration", action="store_true",
+                   help="use the calibration even though it was made with other devices")
+
+    p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--reach-targets", type=_non_negative)
+    p.add_argument("--point-targets", type=_non_negative)
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("plots", help="redraw the figures of a run")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be zero or more, got {text}")
+    return value
+

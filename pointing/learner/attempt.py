@@ -1,0 +1,181 @@
+"""The attempt module: tabular Q-learning over joint steps, Boltzmann action selection.
+
+Paper (section 3.2.3): Eq. (1) Q(s, a) <- (1 - eta) Q(s, a) + eta (r + gamma max_a' Q(s', a'))
+with eta = 0.9, gamma = 0.1; Eq. (2) Boltzmann selection at temperature T, raised to about
+100 "after the robot has attempted several movements"; Eq. (3) reward 1 / distance(hand,
+target) in pixels; s is the hand position relative to the target; each motor has a + and a
+- action.
+
+Our reading (DESIGN.md section 4):
+
+* State: d = hand - target in image pixels (x right, y down), binned into `sectors`
+  direction sectors times len(ring_edges_px) distance rings; index = sector * n_rings + ring.
+  - Sector k is centred on the direction k * 360/sectors degrees, measured from image +x
+    toward image +y (clockwise on screen), and covers [centre - half, centre + half), half
+    = 180/sectors degrees. With 8 sectors, sector 0 is "hand right of target", 2 "below",
+    4 "left", 6 "above"; the axes lie mid-sector, so an exact pixel offset along an axis is
+    never on a boundary. d = 0 has angle 0, sector 0.
+  - The edges are the rings' upper bounds: ring i holds edges[i-1] <= |d| < edges[i]
+    (edges[-1] read as 0), and distances at or beyond the last edge stay in the last ring.
+    Default (10, 40, 80, 160, 320): ring 0 is |d| < 10 px (delta_cover, "coverable"),
+    1 is [10, 40), 2 [40, 80), 3 [80, 160), 4 everything from 160 px on.
+* Actions: 0 = +J1, 1 = -J1, 2 = +J2, 3 = -J2, one `step_deg` each, clamped at the joint
+  limits; + increases the joint angle (the paper's "clockwise" depends on the view).
+* Reward 1 / max(d, 1), so touching the target cannot divide by zero and pays at most 1.
+* Boltzmann probabilities use a max-subtracted softmax, so no temperature overflows.
+* Low temperature 1e-3, high 100; Q starts at zero.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from pointing.learner.scaling import limit_arrays
+
+ACTIONS = ("+J1", "-J1", "+J2", "-J2")
+
+
+class AttemptPolicy:
+    """Q table over (sector, ring) states and the four joint-step actions."""
+
+    n_actions = len(ACTIONS)
+
+    def __init__(
+        self,
+        step_deg: float = 5.0,
+        eta: float = 0.9,
+        gamma: float = 0.1,
+        t_low: float = 1e-3,
+        t_high: float = 100.0,
+        sectors: int = 8,
+        ring_edges_px: Sequence[float] = (10, 40, 80, 160, 320),
+    ) -> None:
+        edges = np.asarray(ring_edges_px, dtype=float)
+        if edges.ndim != 1 or edges.size == 0 or not np.all(np.isfinite(edges)) or edges[0] <= 0:
+            raise ValueError(f"ring_edges_px must be positive finite distances, got {ring_edges_px}")
+        if np.any(np.diff(edges) <= 0):
+            raise ValueError(f"ring_edges_px must increase strictly, got {ring_edges_px}")
+        if int(sectors) != sectors or sectors < 1:
+            raise ValueError(f"sectors must be a positive integer, got {sectors}")
+        for name, value in (("step_deg", step_deg), ("t_low", t_low), ("t_high", t_high)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        if not 0 < eta <= 1:
+            raise ValueError(f"eta must be in (0, 1], got {eta}")
+        if not 0 <= gamma < 1:
+            raise ValueError(f"gamma must be in [0, 1), got {gamma}")
+        self.step_deg = float(step_deg)
+        self.eta, self.gamma = float(eta), float(gamma)
+        self.t_low, self.t_high = float(t_low), float(t_high)
+        self.sectors = int(sectors)
+        self.ring_edges_px = tuple(float(e) for e in edges)
+        self.q = np.zeros((self.n_states, self.n_actions))
+        self.temperature = self.t_low
+
+    @property
+    def n_rings(self) -> int:
+        return len(self.ring_edges_px)
+
+    @property
+    def n_states(self) -> int:
+        return self.sectors * self.n_rings
+
+    # --- states and rewards -------------------------------------------------------------
+
+    def sector_of(self, offset_px: np.ndarray) -> int:
+        dx, dy = (float(v) for v in np.asarray(offset_px, dtype=float).reshape(2))
+        width = 2.0 * math.pi / self.sectors
+        return int(math.floor((math.atan2(dy, dx) + width / 2.0) / width)) % self.sectors
+
+    def ring_of(self, distance_px: float) -> int:
+        # Only the inner edges separate rings; the last edge names the outer one's nominal end.
+        return int(np.searchsorted(self.ring_edges_px[:-1], float(distance_px), side="right"))
+
+    def state_of(self, hand_px: np.ndarray, target_px: np.ndarray) -> int:
+        """State index of the hand relative to the target."""
+        d = np.asarray(hand_px, dtype=float).reshape(2) - np.asarray(target_px, dtype=float).reshape(2)
+        return self.sector_of(d) * self.n_rings + self.ring_of(float(np.hypot(d[0], d[1])))
+
+    @staticmethod
+    def reward(hand_px: np.ndarray, target_px: np.ndarray) -> float:
+        """Eq. (3) with the distance floored at 1 px: 1 / max(d, 1)."""
+        d = np.asarray(hand_px, dtype=float).reshape(2) - np.asarray(target_px, dtype=float).reshape(2)
+        return 1.0 / max(float(np.hypot(d[0], d[1])), 1.0)
+
+    def apply(self, joints: np.ndarray, action: int, limits: Sequence[Any]) -> np.ndarray:
+        """Joints (rad) after one action, each joint clamped into its [lower, upper]."""
+        if not 0 <= action < self.n_actions:
+            raise ValueError(f"action must be in 0..{self.n_actions - 1}, got {action}")
+        q = np.array(joints, dtype=float).reshape(-1)
+        lower, upper = limit_arrays(limits)
+        if q.size < 2 or lower.size != q.size:
+            raise ValueError(f"need at least 2 joints and one limit pair each, got {q.size} and {lower.size}")
+        joint, sign = divmod(action, 2)
+        q[joint] += math.radians(self.step_deg) * (1.0 if sign == 0 else -1.0)
+        return np.clip(q, lower, upper)
+
+    # --- Boltzmann selection and Q-learning ----------------------------------------------
+
+    def probabilities(self, state: int, temperature: float | None = None) -> np.ndarray:
+        """Eq. (2) for one state's row; max-subtracted, so finite for any finite row and T > 0."""
+        t = self.temperature if temperature is None else float(temperature)
+        if not (math.isfinite(t) and t > 0):
+            raise ValueError(f"temperature must be finite and > 0, got {temperature}")
+        return boltzmann(self.q[state], t)
+
+    def choose(self, state: int, temperature: float | None, rng: np.random.Generator) -> int:
+        """Draw an action by Eq. (2); temperature None means the current `temperature`."""
+        return int(rng.choice(self.n_actions, p=self.probabilities(state, temperature)))
+
+    def update(self, s: int, a: int, r: float, s_next: int) -> float:
+        """Eq. (1); returns the new Q(s, a)."""
+        target = r + self.gamma * float(self.q[s_next].max())
+        self.q[s, a] = (1.0 - self.eta) * self.q[s, a] + self.eta * target
+        return float(self.q[s, a])
+
+    def raise_temperature(self) -> None:
+        """Stage (d): the robot lifts the temperature constraint itself."""
+        self.temperature = self.t_high
+
+    def lower_temperature(self) -> None:
+        self.temperature = self.t_low
+
+    # --- checkpoints ----------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain lists and floats, for a JSON checkpoint."""
+        return {"q": self.q.tolist(), "temperature": self.temperature}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore `state_dict` output; ValueError naming the field if it does not fit."""
+        for key in ("q", "temperature"):
+            if key not in state:
+                raise ValueError(f"attempt state: field '{key}' is missing")
+        try:
+            q = np.array(state["q"], dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("attempt state: field 'q' is not a table of numbers") from None
+        if q.shape != self.q.shape:
+            raise ValueError(f"attempt state: field 'q' has shape {q.shape}, expected {self.q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError("attempt state: field 'q' holds non-finite values")
+        try:
+            t = float(state["temperature"])
+        except (TypeError, ValueError):
+            raise ValueError("attempt state: field 'temperature' is not a number") from None
+        if not (math.isfinite(t) and t > 0):
+            raise ValueError(f"attempt state: field 'temperature' must be finite and > 0, got {t}")
+        self.q, self.temperature = q, t
+
+
+def boltzmann(values: np.ndarray, temperature: float) -> np.ndarray:
+    """softmax(values / temperature), computed as exp((v - max v) / T) / sum."""
+    v = np.asarray(values, dtype=float)
+    with np.errstate(over="ignore", under="ignore"):
+        # v - max may overflow to -inf for rows spanning more than the float range: exp -> 0.
+        z = np.exp((v - v.max()) / temperature)
+    return z / z.sum()

@@ -1,0 +1,59 @@
+"""The robot's eyes: one fresh frame through the vision, as a plain result."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.camera import Camera
+from hal.errors import HalError
+from pointing.perception.vision import Detections, Segmenter
+
+
+class VisionLost(HalError):
+    """Something the robot must see (its hand, the object just placed) is not in the image."""
+
+
+@dataclass(frozen=True)
+class Sight:
+    detections: Detections
+    frame_sequence: int
+
+    @property
+    def hand_px(self) -> np.ndarray | None:
+        blob = self.detections.hand
+        return None if blob is None else np.array(blob.centre, dtype=float)
+
+    @property
+    def object_px(self) -> np.ndarray | None:
+        blob = self.detections.object
+        return None if blob is None else np.array(blob.centre, dtype=float)
+
+
+class Eyes:
+    """Looks once after each movement, when the arm is at rest.
+
+    The centroids are used raw: the arm is still when we look, so there is nothing for a
+    filter to smooth, and a constant-velocity track would only lag behind a 5-degree step.
+    """
+
+    def __init__(self, camera: Camera, segmenter: Segmenter, max_age: float) -> None:
+        self.camera = camera
+        self.segmenter = segmenter
+        self.max_age = max_age
+
+    def look(self) -> Sight:
+        frame = self.camera.read_latest(self.max_age)
+        return Sight(self.segmenter.detect(frame.image), frame.sequence)
+
+    def find_object(self, purpose: str) -> Sight:
+        sight = self.look()
+        if sight.object_px is None:
+            raise VisionLost(
+                self.camera.device_name,
+                f"no object in view {purpose} (object hue range finds "
+                f"{sight.detections.object_regions} regions); check the placement and the "
+                "calibration's [vision.object] range",
+            )
+        return sight

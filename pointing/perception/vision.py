@@ -1,0 +1,324 @@
+"""Robotic vision and coverable check (paper sections 3.2.1 and 3.2.2).
+
+The orange fingertip and the pink object are found by colour in one pass over a BGR frame:
+one HSV conversion, one mask per colour, a small morphological opening, and the largest
+connected region of each mask. A constant-velocity Kalman filter per blob smooths the
+positions and gates jumps. `check_cover` is the paper's Coverable Checking Module.
+
+The colour primitives (what a `ColourRange` selects, the opening, the connected regions as
+`Blob`s, and the exact meaning of hue, saturation and value) live in `segmentation.colour`, shared with
+the calibration so that a range is judged there exactly as the run segments with it; they are
+re-exported here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+from segmentation.colour import (
+    DEG_PER_HUE_UNIT,
+    HUE_UNITS,
+    Blob,
+    ColourMask,
+    ColourRange,
+    Opening,
+    Point,
+    check_image,
+    check_kernel_px,
+    check_min_area_px,
+    finite_in,
+    hue_lut,
+    largest_region,
+    to_hsv,
+)
+
+# The colour primitives are re-exported: callers keep importing them from here.
+__all__ = [
+    "DEG_PER_HUE_UNIT", "HUE_UNITS", "Blob", "BlobTrack", "ColourRange", "CoverResult", "Detections",
+    "Estimate", "Masks", "Percept", "Point", "Segmenter", "Vision", "VisionParams", "capture_radius",
+    "captured", "check_cover", "check_image", "coverable", "detect", "distance_px", "hue_lut",
+]
+
+
+# --- parameters ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VisionParams:
+    """Everything the vision needs; built from the config by `pointing.setup.build_vision`.
+
+    `process_noise_px` is the standard deviation of the blob's velocity change per frame
+    (px/frame, white-noise acceleration); `coast_frames` is how many frames a track without
+    a measurement keeps predicting before it is dropped.
+    """
+
+    hand: ColourRange
+    object: ColourRange
+    min_area_px: int = 20
+    kernel_px: int = 3
+    cover_threshold_px: float = 10.0
+    gate_px: float = 60.0
+    process_noise_px: float = 4.0
+    measurement_noise_px: float = 0.5
+    coast_frames: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("hand", "object"):
+            if not isinstance(getattr(self, name), ColourRange):
+                raise ValueError(f"{name} must be a ColourRange, got {type(getattr(self, name)).__name__}")
+        check_min_area_px(self.min_area_px)
+        check_kernel_px(self.kernel_px)
+        if not isinstance(self.coast_frames, int) or self.coast_frames < 0:
+            raise ValueError(f"coast_frames must be an integer >= 0, got {self.coast_frames!r}")
+        for name in ("cover_threshold_px", "gate_px", "process_noise_px", "measurement_noise_px"):
+            value = getattr(self, name)
+            finite_in(name, value, 0.0, math.inf)
+            if value <= 0.0:
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+# --- results ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Masks:
+    """The opened binary masks (uint8, 0 or 255) the regions were taken from."""
+
+    hand: np.ndarray
+    object: np.ndarray
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Largest region per colour (None when no region reaches min_area_px).
+
+    `*_regions` count the regions of at least min_area_px: more than one means the hue range
+    also catches something else, which is what calibration wants to know.
+    """
+
+    hand: Blob | None
+    object: Blob | None
+    hand_regions: int = 0
+    object_regions: int = 0
+    masks: Masks | None = field(default=None, repr=False, compare=False)
+
+
+# --- segmentation ----------------------------------------------------------------------------
+
+
+class Segmenter:
+    """Finds both colours' largest regions in one HSV conversion of the frame."""
+
+    def __init__(self, params: VisionParams) -> None:
+        self.params = params
+        self._hand = ColourMask(params.hand)
+        self._object = ColourMask(params.object)
+        self._open = Opening(params.kernel_px)
+
+    def masks(self, image: np.ndarray) -> Masks:
+        hsv, hue = to_hsv(image)
+        return Masks(self._open(self._hand(hsv, hue)), self._open(self._object(hsv, hue)))
+
+    def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
+        masks = self.masks(image)
+        hand, hand_regions = largest_region(masks.hand, self.params.min_area_px)
+        obj, object_regions = largest_region(masks.object, self.params.min_area_px)
+        return Detections(hand, obj, hand_regions, object_regions, masks if with_masks else None)
+
+
+@lru_cache(maxsize=8)
+def _segmenter(params: VisionParams) -> Segmenter:
+    return Segmenter(params)
+
+
+def detect(image: np.ndarray, params: VisionParams, with_masks: bool = False) -> Detections:
+    """Both blobs of one BGR frame (stateless; `Vision` adds the tracking)."""
+    return _segmenter(params).detect(image, with_masks)
+
+
+# --- tracking --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A filtered blob position. `measured` is false while the track coasts on its prediction;
+    `started` is true on the frame a track began (first sight, or a jump past the gate)."""
+
+    position: Point
+    velocity: Point
+    measured: bool
+    started: bool
+    missing_frames: int
+
+
+class BlobTrack:
+    """Constant-velocity Kalman filter on one blob's centroid, state (u, u', v, v') per frame."""
+
+    def __init__(self, gate_px: float, process_noise_px: float, measurement_noise_px: float,
+                 coast_frames: int = 3) -> None:
+        self.gate_px = gate_px
+        self.process_noise_px = process_noise_px
+        self.measurement_noise_px = measurement_noise_px
+        self.coast_frames = coast_frames
+        self._kf: KalmanFilter | None = None
+        self._missing = 0
+
+    @property
+    def active(self) -> bool:
+        return self._kf is not None
+
+    def reset(self) -> None:
+        self._kf = None
+        self._missing = 0
+
+    def update(self, measurement: Point | None) -> Estimate | None:
+        """Advance one frame with this frame's centroid (None: not seen)."""
+        if self._kf is None:
+            return self._start(measurement) if measurement is not None else None
+        self._kf.predict()
+        if measurement is None:
+            self._missing += 1
+            if self._missing > self.coast_frames:
+                self.reset()
+                return None
+            return self._estimate(measured=False, started=False)
+        z = np.asarray(measurement, dtype=float)
+        predicted = self._kf.x[[0, 2], 0]
+        if float(np.hypot(*(z - predicted))) > self.gate_px:
+            # Too far to be the same motion: a new placement or a different region won.
+            return self._start(measurement)
+        self._kf.update(z)
+        self._missing = 0
+        return self._estimate(measured=True, started=False)
+
+    def _start(self, measurement: Point) -> Estimate:
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        kf.F = np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
+                         [0.0, 0.0, 1.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
+        kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+        r2 = self.measurement_noise_px**2
+        kf.R = np.eye(2) * r2
+        kf.Q = Q_discrete_white_noise(dim=2, dt=1.0, var=self.process_noise_px**2, block_size=2)
+        # The velocity of a new track is unknown but below the gate, or it would not be one track.
+        v2 = (self.gate_px / 2.0) ** 2
+        kf.P = np.diag([r2, v2, r2, v2])
+        kf.x = np.array([[measurement[0]], [0.0], [measurement[1]], [0.0]])
+        self._kf, self._missing = kf, 0
+        return self._estimate(measured=True, started=True)
+
+    def _estimate(self, measured: bool, started: bool) -> Estimate:
+        assert self._kf is not None
+        x = self._kf.x[:, 0]
+        position, velocity = (float(x[0]), float(x[2])), (float(x[1]), float(x[3]))
+        return Estimate(position, velocity, measured, started, self._missing)
+
+
+@dataclass(frozen=True)
+class Percept:
+    """One observed frame: the raw detections and the filtered positions."""
+
+    detections: Detections
+    hand: Estimate | None
+    object: Estimate | None
+
+    @property
+    def hand_px(self) -> Point | None:
+        return self.hand.position if self.hand else None
+
+    @property
+    def object_px(self) -> Point | None:
+        return self.object.position if self.object else None
+
+
+class Vision:
+    """The stateful vision module: segmentation plus one track per blob."""
+
+    def __init__(self, params: VisionParams) -> None:
+        self.params = params
+        self.segmenter = Segmenter(params)
+        self._tracks = {name: self._track() for name in ("hand", "object")}
+
+    def _track(self) -> BlobTrack:
+        p = self.params
+        return BlobTrack(p.gate_px, p.process_noise_px, p.measurement_noise_px, p.coast_frames)
+
+    def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
+        return self.segmenter.detect(image, with_masks)
+
+    def observe(self, image: np.ndarray, with_masks: bool = False) -> Percept:
+        detections = self.detect(image, with_masks)
+        hand, obj = (
+            self._tracks[name].update(blob.centre if blob else None)
+            for name, blob in (("hand", detections.hand), ("object", detections.object))
+        )
+        return Percept(detections, hand, obj)
+
+    def reset(self) -> None:
+        for track in self._tracks.values():
+            track.reset()
+
+
+# --- coverable check (paper 3.2.2) -----------------------------------------------------------
+
+
+CoverHow = Literal["captured", "close", "far", "no_object", "no_hand"]
+
+
+@dataclass(frozen=True)
+class CoverResult:
+    covered: bool
+    how: CoverHow
+    distance_px: float | None
+
+
+def distance_px(a: Point, b: Point) -> float:
+    return float(math.hypot(a[0] - b[0], a[1] - b[1]))
+
+
+def coverable(hand_px: Point, object_px: Point, threshold_px: float) -> bool:
+    """The paper's situation 2: the hand is within delta_cover of the object (strictly)."""
+    return distance_px(hand_px, object_px) < threshold_px
+
+
+def capture_radius(object_blob: Blob, threshold_px: float) -> float:
+    """How far from the object's last centre the hand may be for the vanishing to be a capture.
+
+    Rule (ours): the object's equivalent radius plus delta_cover. The hand hides the object
+    when its blob overlaps the object's former disc, so its centre may be off the object's
+    centre by about the object's radius; delta_cover on top is the paper's tolerance for
+    "very close". A hand farther away cannot be what hid the object: it was taken away.
+    """
+    return object_blob.radius_px + threshold_px
+
+
+def captured(before: Detections | None, after: Detections, threshold_px: float) -> bool:
+    """The paper's situation 1: the object was seen before, is not seen now, and the hand
+    now lies where the object was (within `capture_radius`)."""
+    if before is None or before.object is None or after.object is not None or after.hand is None:
+        return False
+    return distance_px(after.hand.centre, before.object.centre) <= capture_radius(before.object, threshold_px)
+
+
+def check_cover(before: Detections | None, after: Detections, threshold_px: float) -> CoverResult:
+    """Coverable Checking Module: TRUE for a capture (1) or a close hand (2), FALSE otherwise.
+
+    `before` is the detections before the movement (None when there is none). "no_object":
+    the object is not seen now and was not captured; "no_hand": the object is seen but the
+    hand is not, so no distance can be measured.
+    """
+    if after.object is None:
+        if captured(before, after, threshold_px):
+            assert before is not None and before.object is not None and after.hand is not None
+            return CoverResult(True, "captured", distance_px(after.hand.centre, before.object.centre))
+        return CoverResult(False, "no_object", None)
+    if after.hand is None:
+        return CoverResult(False, "no_hand", None)
+    d = distance_px(after.hand.centre, after.object.centre)
+    return CoverResult(d < threshold_px, "close" if d < threshold_px else "far", d)

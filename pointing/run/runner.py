@@ -1,0 +1,210 @@
+"""`pointing run`: open the backend, run the experiment tick by tick, checkpoint, resume.
+
+Checkpoints are taken with the arm at rest and deactivated, and the world (on backends
+that can) is set back to the snapshot just written, so that a run resumed from any
+checkpoint continues exactly as the uninterrupted run does.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.config_schema import ConfigError
+from hal.errors import HalError
+from hal.lifecycle import LifecycleState
+from hal.registry import Robot, open_robot
+from pointing.run import checkpoint as ckpt
+from pointing.run import metrics
+from pointing.setup.config import Config, config_hash, robot_spec
+from pointing.run.experiment import Experiment, Learner
+from pointing.setup.build_learner import build_learner, learner_params, learner_rng
+from pointing.perception.percept import Eyes
+from pointing.run.directory import RunDirectory
+from pointing.run.state import RunState
+from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.vision import Segmenter
+from pointing.setup.build_vision import vision_params
+from pointing.setup.calibrated import CalibrationUse
+from pointing.setup.camera_model import eye_px, workspace_box_px
+
+
+@dataclass
+class RunOutcome:
+    directory: RunDirectory
+    metrics: dict[str, Any]
+    already_finished: bool = False
+
+
+def open_backend(config: Config) -> Robot:
+    return open_robot(config.backend, robot_spec(config), config.backend_options)
+
+
+def start_devices(robot: Robot) -> None:
+    robot.arm.configure()
+    robot.camera.configure()
+    robot.arm.activate()
+
+
+class Runner:
+    def __init__(
+        self,
+        config: Config,
+        directory: RunDirectory,
+        *,
+        calibration: CalibrationUse | None = None,
+        on_tick: Callable[[Experiment], None] | None = None,
+        evaluate: Callable[[Config, Learner], dict[str, Any]] | None = None,
+    ) -> None:
+        self.config = config
+        self.directory = directory
+        self.hash = config_hash(config)
+        self.calibration = calibration
+        self.on_tick = on_tick
+        self.evaluate = evaluate
+        self.wall_before = 0.0
+
+    # --- entry points ------------------------------------------------------------------
+    def start(self) -> RunOutcome:
+        # Open the backend first: a backend that cannot start leaves no half-made run behind.
+        robot = self._open()
+        try:
+            learner = build_learner(self.config, workspace_box_px(self.config, robot))
+            robot.arm.configure()
+            robot.camera.configure()
+            self.directory.create(self.config, None if self.calibration is None else self.calibration.source)
+        except BaseException:
+            robot.close()
+            raise
+        self.directory.open_events()
+        return self._run(learner, RunState(), learner_rng(self.config.seed), world_snapshot=None, robot=robot)
+
+    def resume(self) -> RunOutcome:
+        done = self.directory.finished_metrics()
+        if done is not None and done.get("finished"):
+            return RunOutcome(self.directory, done, already_finished=True)
+        loaded = ckpt.read(self.directory.checkpoint, self.hash)
+        learner, state, rng = self._restore(loaded)
+        self.wall_before = float(loaded.meta.get("wall_time_s", 0.0))
+        self.directory.open_events(truncate_to=int(loaded.meta["events_offset"]))
+        self._event(state, "resumed", {"tick": state.tick})
+        return self._run(learner, state, rng, world_snapshot=loaded.meta.get("world"))
+
+    # --- the loop ----------------------------------------------------------------------
+    def _run(self, learner: Learner, state: RunState, rng: np.random.Generator,
+             world_snapshot: dict[str, Any] | None, robot: Robot | None = None) -> RunOutcome:
+        started = time.monotonic()
+        robot = robot or self._open()
+        try:
+            if robot.arm.state is LifecycleState.UNCONFIGURED:
+                robot.arm.configure()
+                robot.camera.configure()
+            if world_snapshot is not None and robot.resumable is not None:
+                robot.resumable.restore(world_snapshot)
+            robot.arm.activate()
+            eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s)
+            params = learner_params(self.config, eye_px(self.config, robot))
+            self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
+                                                "eye_px": None if params.eye_px is None else list(params.eye_px)})
+            experiment = Experiment(robot, eyes, learner, params, state, rng,
+                                    log=lambda kind, data: self._event(state, kind, data))
+            if state.tick == 0:
+                self._checkpoint(robot, experiment, started)
+            while not experiment.done:
+                try:
+                    due = experiment.tick()
+                except HalError as exc:
+                    self._fault(robot, experiment, started, exc)
+                    raise
+                if self.on_tick is not None:
+                    self.on_tick(experiment)
+                if due:
+                    self._checkpoint(robot, experiment, started)
+        finally:
+            robot.close()
+        evaluation = self.evaluate(self.config, learner) if self.evaluate is not None else None
+        result = self._metrics(state, started, evaluation)
+        self.directory.write_metrics(result)
+        self.directory.close()
+        return RunOutcome(self.directory, result)
+
+    def _open(self) -> Robot:
+        """The backend, refused when the calibration was made with other devices."""
+        robot = open_backend(self.config)
+        if self.calibration is not None:
+            try:
+                self.calibration.check_devices(robot.identity())
+            except BaseException:
+                robot.close()
+                raise
+        return robot
+
+    def _fault(self, robot: Robot, experiment: Experiment, started: float, exc: HalError) -> None:
+        """A device failed: stop the arm, keep what was learned, say why."""
+        try:
+            robot.arm.estop()
+        except HalError:
+            pass
+        self._event(experiment.state, "fault", {"device": exc.device, "message": exc.message})
+        self._write_checkpoint(robot, experiment, started, snapshot=None)
+
+    def _checkpoint(self, robot: Robot, experiment: Experiment, started: float) -> None:
+        robot.arm.deactivate()
+        snapshot = robot.resumable.snapshot() if robot.resumable is not None else None
+        self._write_checkpoint(robot, experiment, started, snapshot)
+        if snapshot is not None:
+            robot.resumable.restore(snapshot)  # both runs continue from exactly this state
+        robot.arm.activate()
+
+    def _write_checkpoint(self, robot: Robot, experiment: Experiment, started: float,
+                          snapshot: dict[str, Any] | None) -> None:
+        learner = experiment.learner
+        meta = {
+            "state": experiment.state.to_json(),
+            "habituation": learner.habituation.state_dict(),
+            "policy": learner.policy.state_dict(),
+            "rng": experiment.rng.bit_generator.state,
+            "world": snapshot,
+            "events_offset": self.directory.events_offset(),
+            "wall_time_s": self.wall_before + time.monotonic() - started,
+        }
+        ckpt.write(self.directory.checkpoint,
+                   ckpt.Checkpoint(self.hash, meta, learner.sensorimotor.to_arrays()))
+
+    def _restore(self, loaded: ckpt.Checkpoint) -> tuple[Learner, RunState, np.random.Generator]:
+        source = str(self.directory.checkpoint)
+        try:
+            sensorimotor = SensorimotorMap.from_arrays(loaded.map_arrays, source)
+            learner = build_learner(self.config, sensorimotor.inputs.box)
+            learner.sensorimotor = sensorimotor
+            learner.habituation.load_state_dict(loaded.meta["habituation"])
+            learner.policy.load_state_dict(loaded.meta["policy"])
+            state = RunState.from_json(loaded.meta["state"], source)
+            rng = learner_rng(self.config.seed)
+            rng.bit_generator.state = loaded.meta["rng"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(source, "", f"checkpoint refused: {exc}") from None
+        return learner, state, rng
+
+    def _event(self, state: RunState, kind: str, data: dict[str, Any]) -> None:
+        self.directory.event({"tick": state.tick, "stage": state.stage, "kind": kind, **data})
+
+    def _metrics(self, state: RunState, started: float, evaluation: dict[str, Any] | None) -> dict[str, Any]:
+        return metrics.build(
+            state,
+            backend=self.config.backend,
+            seed=self.config.seed,
+            wall_time_s=self.wall_before + time.monotonic() - started,
+            config_hash=self.hash,
+            calibration_hash=None if self.calibration is None else self.calibration.sha256,
+            evaluation=evaluation,
+        )
+
+
+def default_out(config: Config) -> Path:
+    return Path("runs") / f"{config.backend}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"

@@ -1,0 +1,57 @@
+"""Builds the learner's plain parts from the validated config (the only place they meet)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pointing.learner.attempt import AttemptPolicy
+from pointing.setup.config import Config
+from pointing.run.experiment import Learner, LearnerParams
+from pointing.learner.habituation import Habituation, Saturation
+from pointing.learner.mran import MRAN
+from pointing.learner.sensorimotor import SensorimotorMap
+
+
+def joint_limits(config: Config) -> list[tuple[float, float]]:
+    lim = config.arm.limits_deg
+    return [(math.radians(a), math.radians(b)) for a, b in (lim.j1, lim.j2)]
+
+
+def build_learner(config: Config, input_box_px: tuple[float, float, float, float]) -> Learner:
+    ln = config.learner
+    sensorimotor = SensorimotorMap(MRAN(**ln.mran.model_dump()), input_box_px, joint_limits(config))
+    a = ln.attempt
+    policy = AttemptPolicy(step_deg=config.pointing.step_deg, eta=a.eta, gamma=a.gamma, t_low=a.t_low,
+                           t_high=a.t_high, sectors=a.sectors, ring_edges_px=a.ring_edges_px)
+    h = ln.habituation
+    return Learner(sensorimotor, policy, Habituation(h.tau, h.alpha, h.g0), Saturation(h.phi, h.psi, h.epsilon))
+
+
+def learner_params(config: Config, eye_px: tuple[float, float] | None) -> LearnerParams:
+    """`eye_px`: where the pointing line starts (`pointing.setup.camera_model.eye_px`), None for the hand."""
+    ln = config.learner
+    return LearnerParams(
+        episodes=ln.episodes,
+        max_attempts=ln.max_attempts_per_episode,
+        max_stimuli=ln.max_stimuli_per_stage,
+        replay_passes=ln.replay_passes,
+        reach_replay_passes=ln.reach_replay_passes,
+        rehearsal_per_pattern=ln.rehearsal_per_pattern,
+        line_samples=ln.line_samples,
+        line_span=ln.line_span,
+        eye_px=eye_px,
+        babbling_novelty=ln.babbling_novelty,
+        checkpoint_every=ln.checkpoint_every,
+        cover_threshold_px=config.vision.cover_threshold_px,
+        rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
+        rest_radius_px=config.rest.radius_px,
+        rehearsal_nearest=ln.rehearsal_nearest,
+        at_limit=math.radians(ln.at_limit_deg),
+    )
+
+
+def learner_rng(seed: int) -> np.random.Generator:
+    # A stream of its own: the world and the demonstrator draw from the same seed elsewhere.
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))

@@ -1,0 +1,101 @@
+"""Where the config and a calibration meet: the wizard's proposals, and a run's use of a file.
+
+The config's arm limits are the hardware's (what the arm is opened with while calibrating);
+a calibration narrows them and replaces the measured values (hue ranges, workspace box, rest,
+eye, cover threshold). A run records the file's hash and refuses a file made with other
+devices unless told to accept it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.config_schema import ConfigError
+from calibration import calfile
+from calibration.context import Defaults
+from calibration.schema import Calibration
+from calibration.workspace import apply as plane_to_image
+from pointing.setup.config import Config, with_values
+from pointing.setup.build_vision import colour_range
+
+
+def defaults(config: Config) -> Defaults:
+    v, lim = config.vision, config.arm.limits_deg
+    return Defaults(
+        hand=colour_range(v.hand),
+        object=colour_range(v.object),
+        min_area_px=v.min_area_px,
+        kernel_px=v.kernel_px,
+        limits_deg=(tuple(lim.j1), tuple(lim.j2)),  # type: ignore[arg-type]
+        rest_pose_deg=tuple(config.rest.pose_deg),  # type: ignore[arg-type]
+        rest_radius_px=config.rest.radius_px,
+        eye_offset_m=config.pointing.eye_offset_m,
+        cover_threshold_px=config.vision.cover_threshold_px,
+    )
+
+
+def apply(config: Config, cal: Calibration, source: str) -> Config:
+    """The config with the calibration's measurements in place of its own values."""
+    data = config.model_dump(mode="json")
+    if cal.limits is not None:
+        hardware = (tuple(config.arm.limits_deg.j1), tuple(config.arm.limits_deg.j2))
+        for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(hardware):  # type: ignore[arg-type]
+            if not inside:
+                raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
+                                  f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
+            data["arm"]["limits_deg"][name] = [lo, hi]
+    if cal.camera is not None and (cal.camera.width_px, cal.camera.height_px) != (config.camera.width_px, config.camera.height_px):
+        raise ConfigError(source, "camera", f"made for {cal.camera.width_px} x {cal.camera.height_px} frames, the "
+                          f"config asks for {config.camera.width_px} x {config.camera.height_px}")
+    for ball in ("hand", "object"):
+        colour = getattr(cal, ball)
+        if colour is not None:
+            data["vision"][ball] = {"hue_deg": list(colour.hue_deg), "saturation_min": colour.saturation_min,
+                                    "value_min": colour.value_min}
+    if cal.workspace is not None:
+        data["learner"]["input_box_px"] = list(cal.workspace.box_px)
+    if cal.rest is not None:
+        data["rest"] = {"pose_deg": list(cal.rest.pose_deg), "radius_px": cal.rest.radius_px}
+    if cal.eye is not None:
+        data["pointing"]["eye_offset_m"] = cal.eye.offset_m
+        if cal.workspace is not None:
+            eye = plane_to_image(np.asarray(cal.workspace.plane_to_image), np.array([[-cal.eye.offset_m, 0.0]]))[0]
+            data["learner"]["eye_px"] = [round(float(v), 3) for v in eye]
+    if cal.cover is not None:
+        data["vision"]["cover_threshold_px"] = cal.cover.threshold_px
+    return with_values(config, data, f"{source} applied to the config")
+
+
+@dataclass(frozen=True)
+class CalibrationUse:
+    """The calibration a run uses: its file, its hash, and whether other devices are accepted."""
+
+    source: Path
+    calibration: Calibration
+    accept_other_devices: bool = False
+
+    @property
+    def sha256(self) -> str:
+        return self.calibration.sha256
+
+    def check_devices(self, connected: dict[str, str]) -> None:
+        made = self.calibration.devices
+        differ = [k for k in sorted(set(made) | set(connected)) if made.get(k) != connected.get(k)]
+        if differ and not self.accept_other_devices:
+            k = differ[0]
+            raise ConfigError(str(self.source), f"devices.{k}",
+                              f"made with {made.get(k, '(none)')!r}, connected is {connected.get(k, '(none)')!r}"
+                              f"{f' (and {len(differ) - 1} more)' if len(differ) > 1 else ''}; calibrate this "
+                              "setup, or pass --accept-calibration to use it anyway")
+
+
+def load_use(path: Path, accept: bool) -> CalibrationUse:
+    return CalibrationUse(Path(path), calfile.read(path), accept)
+
+
+def described(use: CalibrationUse | None) -> dict[str, Any]:
+    return {} if use is None else {"file": str(use.source), "sha256": use.sha256, "created": use.calibration.created}

@@ -1,0 +1,404 @@
+"""The schema of `pointing.toml`, validated once at the edge.
+
+Every field carries its unit in its name and, in its description, where its value comes
+from: (paper) for the paper's constants, (ours) for our reading of what it leaves open.
+The core never sees this module's models; it gets the plain objects `to_*` builds.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import pydantic
+from pydantic import Field, PrivateAttr, field_validator, model_validator
+
+from hal.config_schema import ConfigError, ElbowRangeDeg, ShoulderRangeDeg, Strict, interval, read_toml, validate
+from hal.geometry import PointingCriterion
+from hal.registry import BACKEND_SECTIONS, BACKENDS, RobotSpec, backend
+from hal.spec import ArmSpec, CameraSpec, JointLimits, SafetySpec
+
+
+class LimitsDeg(Strict):
+    j1: ShoulderRangeDeg = Field((30.0, 110.0), description="shoulder J1 range, deg (paper)")
+    j2: ElbowRangeDeg = Field((60.0, 180.0), description="interior elbow J2 range, deg, 180 = straight (paper)")
+
+
+class ArmConfig(Strict):
+    link_lengths_m: tuple[float, float] = Field(
+        (0.14, 0.20), description="upper and lower limb L1, L2, m (paper, read as cm)"
+    )
+    plane_height_m: float = Field(
+        0.06, gt=0.0, le=1.0, description="height of the arm's plane above the table, m (ours)"
+    )
+    limits_deg: LimitsDeg = LimitsDeg()
+    held_deg: dict[str, float] = Field(
+        default_factory=lambda: {"j3": 0.0, "j4": 0.0, "j5": 0.0, "j6": 0.0},
+        description="the four held joints and their hold positions, deg (paper: fixed)",
+    )
+
+    @field_validator("link_lengths_m")
+    @classmethod
+    def _lengths(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not all(0.0 < x <= 5.0 for x in v):
+            raise ValueError(f"link lengths must be in (0, 5] m, got {list(v)}")
+        return v
+
+    @field_validator("held_deg")
+    @classmethod
+    def _held(cls, v: dict[str, float]) -> dict[str, float]:
+        for name, deg in v.items():
+            if name in ("j1", "j2"):
+                raise ValueError(f"{name} is an active joint and cannot be held")
+            if not -360.0 <= deg <= 360.0:
+                raise ValueError(f"hold position of {name} must be in [-360, 360] deg, got {deg:g}")
+        return v
+
+
+class SafetyConfig(Strict):
+    max_speed_deg_s: float = Field(90.0, gt=0.0, le=720.0, description="rate limit per joint, deg/s (ours)")
+    watchdog_s: float = Field(
+        1.0, gt=0.0, le=60.0, description="stop the arm when a motion gets no command this long, s (ours)"
+    )
+    control_period_s: float = Field(0.01, gt=0.0, le=0.2, description="control loop period, s (ours)")
+    move_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="a blocking move fails after this, s (ours)")
+    arrival_tolerance_deg: float = Field(0.5, gt=0.0, le=10.0, description="a move has arrived within this, deg (ours)")
+    hold_tolerance_deg: float = Field(
+        2.0, gt=0.0, le=20.0, description="a held joint may drift this far before the arm stops, deg (ours)"
+    )
+
+
+class CameraConfig(Strict):
+    width_px: int = Field(640, ge=32, le=4096, description="image width, px (ours; the paper's camera is unnamed)")
+    height_px: int = Field(480, ge=32, le=4096, description="image height, px (ours)")
+    max_frame_age_s: float = Field(0.5, gt=0.0, le=10.0, description="a frame older than this is refused, s (ours)")
+
+    @model_validator(mode="after")
+    def _aspect(self) -> CameraConfig:
+        ratio = self.width_px / self.height_px
+        if not 0.25 <= ratio <= 4.0:
+            raise ValueError(
+                f"width_px / height_px = {ratio:.2f} is not a camera; allowed between 0.25 and 4"
+            )
+        return self
+
+
+class ColourConfig(Strict):
+    hue_deg: tuple[float, float] = Field(description="hue range, deg 0-360; lower > upper wraps through red")
+    saturation_min: float = Field(0.45, ge=0.0, le=1.0, description="minimum HSV saturation, 0-1 (ours)")
+    value_min: float = Field(0.35, ge=0.0, le=1.0, description="minimum HSV value, 0-1 (ours)")
+
+    @field_validator("hue_deg")
+    @classmethod
+    def _hue(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not all(0.0 <= h <= 360.0 for h in v):
+            raise ValueError(f"hue values must lie in [0, 360] deg, got {list(v)}")
+        if v[0] == v[1]:
+            raise ValueError(f"hue range is empty: [{v[0]:g}, {v[1]:g}]")
+        return v
+
+
+class VisionConfig(Strict):
+    cover_threshold_px: float = Field(10.0, gt=0.0, le=500.0, description="delta_cover, px (paper)")
+    min_area_px: int = Field(20, ge=1, description="smallest region taken for a ball, px (ours)")
+    kernel_px: int = Field(3, ge=1, le=31, description="morphological opening kernel, px, odd (ours)")
+    gate_px: float = Field(60.0, gt=0.0, description="Kalman gate: a jump larger than this restarts the track, px (ours)")
+    process_noise_px: float = Field(4.0, gt=0.0, description="Kalman process noise, px per frame (ours)")
+    measurement_noise_px: float = Field(0.5, gt=0.0, description="Kalman measurement noise, px (ours)")
+    hand: ColourConfig = ColourConfig(hue_deg=(15.0, 45.0))
+    object: ColourConfig = ColourConfig(hue_deg=(305.0, 350.0))
+
+    @field_validator("kernel_px")
+    @classmethod
+    def _odd(cls, v: int) -> int:
+        if v % 2 == 0:
+            raise ValueError(f"kernel_px must be odd, got {v}")
+        return v
+
+
+class RestConfig(Strict):
+    pose_deg: tuple[float, float] = Field(
+        (105.0, 70.0), description="rest pose (J1, J2), deg; the robot's 'I am saturated' signal (ours)"
+    )
+    radius_px: float = Field(25.0, gt=0.0, description="rest area: this radius around the rest pose's hand, px (ours)")
+
+
+class PointingConfig(Strict):
+    eye_offset_m: float = Field(
+        0.34, gt=0.0, le=5.0, description="eye point E on the backplane, from the shoulder toward -x, m (ours)"
+    )
+    angle_tolerance_deg: float = Field(
+        3.0, gt=0.0, le=45.0, description="max angle at E between hand and object, deg (ours)"
+    )
+    step_deg: float = Field(
+        5.0, gt=0.0, le=45.0, description="attempt-module joint step; J2 within one step of straight counts, deg (ours)"
+    )
+
+
+class MranConfig(Strict):
+    e1: float = Field(0.05, gt=0.0, description="growth test 1: error threshold, normalised outputs (paper)")
+    e2: float = Field(0.005, gt=0.0, description="growth test 2: windowed RMS error threshold (paper)")
+    e3_start: float = Field(0.4, gt=0.0, description="growth test 3: distance threshold starts here, normalised inputs (paper)")
+    e3_decay: float = Field(0.999, gt=0.0, le=1.0, description="e3 = max(e3_start * e3_decay^n, e3_min), n = samples seen (paper)")
+    e3_min: float = Field(0.07, gt=0.0, description="e3 floor (paper)")
+    window: int = Field(48, ge=1, le=10000, description="M, samples in the RMS window (ours)")
+    kappa: float = Field(0.87, gt=0.0, le=10.0, description="new unit width = kappa * nearest distance (ours)")
+    p0: float = Field(1.0, gt=0.0, description="EKF covariance given to new parameters (ours)")
+    q0: float = Field(0.002, ge=0.0, description="EKF process noise (ours)")
+    r: float = Field(0.1, gt=0.0, description="EKF measurement noise (ours)")
+    prune: bool = Field(False, description="pruning of useless units; off, as in the paper")
+    prune_threshold: float = Field(0.01, gt=0.0, lt=1.0, description="prune a unit contributing less than this (ours)")
+    prune_window: int = Field(48, ge=1, description="for this many samples in a row (ours)")
+    winner_only: bool = Field(False, description="EMRAN: EKF on the nearest unit only (ours; off)")
+
+    @model_validator(mode="after")
+    def _e3(self) -> MranConfig:
+        if self.e3_min > self.e3_start:
+            raise ValueError(f"e3_min: {self.e3_min:g} must not exceed e3_start {self.e3_start:g}")
+        return self
+
+
+class HabituationConfig(Strict):
+    tau: float = Field(5.0, gt=0.0, description="habituation time constant (paper)")
+    alpha: float = Field(0.9, gt=0.0, description="recovery rate (paper)")
+    g0: float = Field(1.0, gt=0.0, description="G0, the excitation at rest (paper)")
+    phi: int = Field(5, ge=1, description="saturation looks this many stimuli back (paper)")
+    psi: float = Field(0.1, gt=0.0, description="saturated only while G is below this (paper)")
+    epsilon: float = Field(0.02, gt=0.0, description="and G changed less than this over phi stimuli (paper)")
+
+
+class AttemptConfig(Strict):
+    eta: float = Field(0.9, gt=0.0, le=1.0, description="Q-learning rate (paper)")
+    gamma: float = Field(0.1, ge=0.0, lt=1.0, description="Q-learning discount (paper)")
+    t_low: float = Field(1e-3, gt=0.0, description="low Boltzmann temperature of stage (c) (ours)")
+    t_high: float = Field(100.0, gt=0.0, description="temperature the robot raises itself to in stage (d) (paper)")
+    sectors: int = Field(8, ge=1, le=64, description="direction sectors of the state, hand minus target (ours)")
+    ring_edges_px: list[float] = Field(
+        [10.0, 40.0, 80.0, 160.0, 320.0], description="distance ring edges of the state, px (ours)"
+    )
+
+    @field_validator("ring_edges_px")
+    @classmethod
+    def _rings(cls, v: list[float]) -> list[float]:
+        if not v or any(b <= a for a, b in zip(v, v[1:])) or v[0] <= 0:
+            raise ValueError(f"ring edges must be positive and increasing, got {v}")
+        return v
+
+
+class LearnerConfig(Strict):
+    episodes: int = Field(30, ge=1, le=1000, description="pointing episodes, one out-of-reach object each (ours)")
+    max_attempts_per_episode: int = Field(
+        400, ge=1, description="the demonstrator takes the object away after this many attempts (ours)"
+    )
+    max_stimuli_per_stage: int = Field(
+        3000, ge=16, description="a reaching stage that never saturates ends here, logged (ours)"
+    )
+    babbling_novelty: Literal["error", "grew"] = Field(
+        "error", description="stage (a): a sample is novel (S = 0) when its error > e1 ('error', ours) or only when the MRAN grew ('grew', DESIGN.md)"
+    )
+    replay_passes: int = Field(
+        2, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern (ours)"
+    )
+    reach_replay_passes: int = Field(
+        2, ge=0, le=100, description="passes over the hand-eye samples when a reaching stage saturates (ours)"
+    )
+    line_samples: int = Field(
+        4, ge=0, le=50, description="each pointing pattern is also replayed at this many points on its hand-object line (ours)"
+    )
+    line_span: tuple[float, float] = Field(
+        (0.5, 2.0), description="those points lie between these multiples of the hand-object distance past the hand (ours)"
+    )
+    line_through: Literal["eye", "object"] = Field(
+        "eye", description="the pointing line: from the eye through the hand ('eye', needs the eye's pixel) or from the hand through the object ('object') (ours)"
+    )
+    eye_px: list[float] = Field(
+        [], description="where the eye point E appears in the arm's plane, [u, v] px; [] = from the calibration, or measured where the backend knows its camera (ours)"
+    )
+    rehearsal_per_pattern: int = Field(
+        2, ge=0, le=100, description="hand-eye samples replayed beside each pointing pattern, EKF only, to keep reaching (ours)"
+    )
+    at_limit_deg: float = Field(
+        5.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or up to this far beyond' (censored); 0 = off (ours)"
+    )
+    rehearsal_nearest: int = Field(
+        0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
+    )
+    checkpoint_every: int = Field(100, ge=1, description="checkpoint every this many stimuli, and at every stage boundary")
+    input_box_px: list[float] = Field(
+        [], description="MRAN input box [x_min, y_min, x_max, y_max], px, mapped to [-1, 1]; [] = measured reachable workspace (ours)"
+    )
+    mran: MranConfig = MranConfig()
+    habituation: HabituationConfig = HabituationConfig()
+    attempt: AttemptConfig = AttemptConfig()
+
+    @field_validator("line_span")
+    @classmethod
+    def _span(cls, v: tuple[float, float]) -> tuple[float, float]:
+        return interval(v, 0.0, 10.0, "times the hand-object distance")
+
+    @field_validator("eye_px")
+    @classmethod
+    def _eye(cls, v: list[float]) -> list[float]:
+        if v and (len(v) != 2 or not all(math.isfinite(x) for x in v)):
+            raise ValueError(f"need [] or two finite numbers [u, v], got {list(v)}")
+        return v
+
+    @field_validator("input_box_px")
+    @classmethod
+    def _box(cls, v: list[float]) -> list[float]:
+        if v and (len(v) != 4 or not (v[0] < v[2] and v[1] < v[3])):
+            raise ValueError(f"need x_min < x_max and y_min < y_max, got {list(v)}")
+        return v
+
+
+class EvaluationConfig(Strict):
+    reach_targets: int = Field(200, ge=0, le=100000, description="fresh reachable targets tested after a run")
+    point_targets: int = Field(200, ge=0, le=100000, description="fresh out-of-reach targets tested after a run")
+    seed: int = Field(1000, ge=0, lt=2**32, description="the evaluation's own seed, never the run's (ours)")
+
+
+class Config(Strict):
+    backend: str = Field("sim", description=" | ".join(BACKENDS))
+    seed: int = Field(0, ge=0, lt=2**32, description="seeds the world, the learner and the demonstrator")
+    arm: ArmConfig = ArmConfig()
+    safety: SafetyConfig = SafetyConfig()
+    camera: CameraConfig = CameraConfig()
+    vision: VisionConfig = VisionConfig()
+    rest: RestConfig = RestConfig()
+    pointing: PointingConfig = PointingConfig()
+    learner: LearnerConfig = LearnerConfig()
+    evaluation: EvaluationConfig = EvaluationConfig()
+    # Per-backend sections ([sim], [can], [serial]) are checked by their backends' own models:
+    # the tables as the file gave them (kept for the hash and the record), and the configured
+    # backend's validated options. Only this module sets them.
+    _backend_sections: dict[str, dict[str, Any]] = PrivateAttr(default_factory=dict)
+    _backend_options: pydantic.BaseModel | None = PrivateAttr(default=None)
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, v: str) -> str:
+        if v not in BACKENDS:
+            raise ValueError(f"no such backend {v!r}; allowed: {', '.join(BACKENDS)}")
+        return v
+
+    @property
+    def backend_options(self) -> pydantic.BaseModel:
+        """The configured backend's own section, validated when the config was loaded."""
+        if self._backend_options is None:
+            self._backend_options = backend(self.backend).validate_options(
+                self._backend_sections.get(backend(self.backend).section, {}), "config")
+        return self._backend_options
+
+    @model_validator(mode="after")
+    def _box_in_image(self) -> Config:
+        box = self.learner.input_box_px
+        if box and (box[0] < 0 or box[1] < 0 or box[2] > self.camera.width_px or box[3] > self.camera.height_px):
+            raise ValueError(
+                f"learner.input_box_px: {box} must lie inside the "
+                f"{self.camera.width_px} x {self.camera.height_px} image"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _rest_inside(self) -> Config:
+        for name, value in zip(("j1", "j2"), self.rest.pose_deg):
+            lo, hi = getattr(self.arm.limits_deg, name)
+            if not lo <= value <= hi:
+                raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside arm.limits_deg.{name} [{lo:g}, {hi:g}]")
+        return self
+
+
+# --- building the plain objects the core uses ---------------------------------------------
+
+
+def arm_spec(config: Config) -> ArmSpec:
+    lim = config.arm.limits_deg
+    return ArmSpec(
+        joint_names=("j1", "j2"),
+        link_lengths=config.arm.link_lengths_m,
+        limits=tuple(JointLimits(math.radians(a), math.radians(b)) for a, b in (lim.j1, lim.j2)),
+        held={k: math.radians(v) for k, v in config.arm.held_deg.items()},
+        plane_height=config.arm.plane_height_m,
+    )
+
+
+def robot_spec(config: Config) -> RobotSpec:
+    s = config.safety
+    arm = arm_spec(config)
+    return RobotSpec(
+        arm=arm,
+        safety=SafetySpec(
+            max_speed=math.radians(s.max_speed_deg_s),
+            watchdog_timeout=s.watchdog_s,
+            control_period=s.control_period_s,
+            move_timeout=s.move_timeout_s,
+            arrival_tolerance=math.radians(s.arrival_tolerance_deg),
+            hold_tolerance=math.radians(s.hold_tolerance_deg),
+        ),
+        camera=CameraSpec(config.camera.width_px, config.camera.height_px, config.camera.max_frame_age_s),
+        pointing=PointingCriterion(
+            arm,
+            eye_offset=config.pointing.eye_offset_m,
+            angle_tolerance=math.radians(config.pointing.angle_tolerance_deg),
+            straight_tolerance=math.radians(config.pointing.step_deg),
+        ),
+        rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
+        seed=config.seed,
+    )
+
+
+# --- files ----------------------------------------------------------------------------------
+
+
+def load(path: Path | None, overrides: dict[str, Any] | None = None) -> Config:
+    """Read and validate a config file (None: the defaults), then apply CLI overrides; the
+    configured backend's section is validated with it (`Config.backend_options`)."""
+    source = str(path) if path is not None else "defaults"
+    data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
+    data.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    sections = _pop_backend_sections(data, source)
+    return _with_sections(validate(Config, data, source), sections, source)
+
+
+def with_values(config: Config, data: dict[str, Any], source: str) -> Config:
+    """A config from changed values of `config` (a calibration, a flag), validated again,
+    keeping its backend sections."""
+    return _with_sections(validate(Config, data, source), config._backend_sections, source)
+
+
+def _with_sections(config: Config, sections: dict[str, dict[str, Any]], source: str) -> Config:
+    descriptor = backend(config.backend)
+    config._backend_options = descriptor.validate_options(sections.get(descriptor.section, {}), source)
+    config._backend_sections = sections
+    return config
+
+
+def as_dict(config: Config) -> dict[str, Any]:
+    """Everything the file said, resolved: the hashable, recordable form of a config."""
+    data = config.model_dump(mode="json")
+    data.update(config._backend_sections)
+    return data
+
+
+def _pop_backend_sections(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
+    sections = {}
+    for name in BACKEND_SECTIONS:
+        if name in data:
+            value = data.pop(name)
+            if not isinstance(value, dict):
+                raise ConfigError(source, name, f"must be a table [{name}], got {type(value).__name__}")
+            sections[name] = value
+    return sections
+
+
+def config_hash(config: Config) -> str:
+    """Hash of what the config sets away from the defaults: a later version that adds a key
+    with a default that keeps the old behaviour leaves the hashes of old runs as they were,
+    so they can still be resumed and evaluated."""
+    data = config.model_dump(mode="json", exclude_defaults=True)
+    data.update(config._backend_sections)
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()

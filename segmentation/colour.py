@@ -1,0 +1,226 @@
+"""What a colour range selects in a frame: the segmentation shared by the run's vision and
+the calibration.
+
+A `ColourRange` (a hue range, a saturation and a value minimum) selects pixels of a BGR
+frame; a small morphological opening removes specks; the connected regions of what is left
+that reach a minimum area are the `Blob`s the range finds. The run's vision
+(`pointing.perception.vision`) keeps the largest region of each ball; the calibration (`calibration.hue`)
+judges a proposed range by all the regions it finds, with exactly these steps, so that a range
+it accepts behaves in the run as it did in the wizard.
+
+Pixel coordinates are (u, v) = (column, row) with sub-pixel centroids; a pixel's centre is
+at integer coordinates, as in OpenCV.
+
+Hue, exactly: the frame is converted with `COLOR_BGR2HSV_FULL`, whose 8-bit hue H runs
+0..255 over the whole circle, one unit = 360/256 = 1.40625 deg, H = round(h * 256/360)
+mod 256 (OpenCV's fixed-point arithmetic is off by one unit for about 2 % of colours). A
+pixel is selected when its quantised hue H * 360/256 deg lies in the closed range
+[lower, upper]; when lower > upper the range wraps through red, i.e. hue >= lower or
+hue <= upper. 0 and 360 deg are the same hue, so [300, 360] selects H = 0 too. Saturation
+and value are 8-bit S, V (0..255); a pixel passes when S/255 >= saturation_min and
+V/255 >= value_min. Grey pixels have H = 0 (red) and S = 0, so a red range with
+saturation_min = 0 selects every grey pixel: keep saturation_min above zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+Point = tuple[float, float]
+HUE_UNITS = 256  # COLOR_BGR2HSV_FULL: the 8-bit hue spans the whole circle
+DEG_PER_HUE_UNIT = 360.0 / HUE_UNITS
+
+
+# --- parameters ------------------------------------------------------------------------------
+
+
+def finite_in(name: str, value: float, low: float, high: float) -> None:
+    """ValueError unless `value` is a finite number in [low, high]."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}")
+
+
+def check_min_area_px(min_area_px: object) -> None:
+    if not isinstance(min_area_px, int) or min_area_px < 1:
+        raise ValueError(f"min_area_px must be an integer >= 1, got {min_area_px!r}")
+
+
+def check_kernel_px(kernel_px: object) -> None:
+    # An even kernel has no centre pixel, so the opening would shift every centroid.
+    if not isinstance(kernel_px, int) or kernel_px < 1 or kernel_px % 2 == 0:
+        raise ValueError(f"kernel_px must be an odd integer >= 1, got {kernel_px!r}")
+
+
+@dataclass(frozen=True)
+class ColourRange:
+    """A colour class: hue range in degrees (lower > upper wraps through red), S and V minimums 0-1."""
+
+    hue_deg: tuple[float, float]
+    saturation_min: float
+    value_min: float
+
+    def __post_init__(self) -> None:
+        if len(self.hue_deg) != 2:
+            raise ValueError(f"hue_deg must be (lower, upper), got {self.hue_deg!r}")
+        object.__setattr__(self, "hue_deg", (float(self.hue_deg[0]), float(self.hue_deg[1])))
+        for end in self.hue_deg:
+            finite_in("hue_deg", end, 0.0, 360.0)
+        if self.hue_deg[0] == self.hue_deg[1]:
+            raise ValueError(f"hue range is empty: [{self.hue_deg[0]:g}, {self.hue_deg[1]:g}] deg")
+        finite_in("saturation_min", self.saturation_min, 0.0, 1.0)
+        finite_in("value_min", self.value_min, 0.0, 1.0)
+
+    @property
+    def wraps(self) -> bool:
+        return self.hue_deg[0] > self.hue_deg[1]
+
+    def contains_hue(self, hue_deg: float) -> bool:
+        lower, upper = self.hue_deg
+        # 0 and 360 are one hue: test both names of it.
+        names = (hue_deg, hue_deg + 360.0) if hue_deg == 0.0 else (hue_deg,)
+        if self.wraps:
+            return any(h >= lower or h <= upper for h in names)
+        return any(lower <= h <= upper for h in names)
+
+
+# --- results ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Blob:
+    """One connected region: centroid (u, v) in px, area in px, bounding box (x, y, w, h)."""
+
+    centre: Point
+    area_px: int
+    bbox: tuple[int, int, int, int]
+
+    @property
+    def radius_px(self) -> float:
+        """Radius of the disc with this area: the blob's size, whatever its shape."""
+        return math.sqrt(self.area_px / math.pi)
+
+
+# --- selection -------------------------------------------------------------------------------
+
+
+def check_image(image: object) -> np.ndarray:
+    """The image as a C-contiguous HxWx3 uint8 array, or ValueError saying what is wrong."""
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"frame must be a numpy array (HxWx3 uint8 BGR), got {type(image).__name__}")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"frame must have shape HxWx3 (BGR), got shape {image.shape}")
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"frame is empty: shape {image.shape}")
+    if image.dtype != np.uint8:
+        raise ValueError(f"frame must have dtype uint8, got dtype {image.dtype}")
+    return np.ascontiguousarray(image)
+
+
+def to_hsv(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's 8-bit FULL HSV (see module doc) and its hue channel alone."""
+    hsv = cv2.cvtColor(check_image(image), cv2.COLOR_BGR2HSV_FULL)
+    return hsv, cv2.extractChannel(hsv, 0)
+
+
+def hue_lut(colour: ColourRange) -> np.ndarray:
+    """255 for every 8-bit FULL hue unit whose hue lies in the range, else 0 (see module doc)."""
+    return np.array(
+        [255 if colour.contains_hue(u * DEG_PER_HUE_UNIT) else 0 for u in range(HUE_UNITS)], dtype=np.uint8
+    )
+
+
+def unit_min(fraction: float) -> int:
+    """Smallest 8-bit level L with L/255 >= fraction; the epsilon keeps a fraction that is
+    meant as exactly L/255 but was rounded up in its last bit at level L, not L + 1."""
+    return int(math.ceil(fraction * 255.0 - 1e-9))
+
+
+class ColourMask:
+    """One colour's precomputed lookup table and S/V bounds: the raw (unopened) selection."""
+
+    def __init__(self, colour: ColourRange) -> None:
+        self.lut = hue_lut(colour)
+        self.low = np.array([0, unit_min(colour.saturation_min), unit_min(colour.value_min)], np.uint8)
+        self.high = np.array([255, 255, 255], np.uint8)
+
+    def __call__(self, hsv: np.ndarray, hue: np.ndarray) -> np.ndarray:
+        return cv2.bitwise_and(cv2.LUT(hue, self.lut), cv2.inRange(hsv, self.low, self.high))
+
+
+class Opening:
+    """The small morphological opening (elliptic kernel of `kernel_px`, odd) that removes specks."""
+
+    def __init__(self, kernel_px: int) -> None:
+        check_kernel_px(kernel_px)
+        k = kernel_px
+        self._kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)) if k > 1 else None
+
+    def __call__(self, mask: np.ndarray) -> np.ndarray:
+        if self._kernel is None:
+            return mask
+        return cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._kernel)
+
+
+def select(image: np.ndarray, colour: ColourRange, kernel_px: int) -> np.ndarray:
+    """The opened mask (uint8, 0 or 255) of the pixels `colour` selects in a BGR frame."""
+    return Opening(kernel_px)(ColourMask(colour)(*to_hsv(image)))
+
+
+# --- regions ---------------------------------------------------------------------------------
+
+
+def _label(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int] | None:
+    """Stats and centroids of the mask's 8-connected regions (label 0 the background), and
+    the offset (x0, y0) they are measured from; None for an empty mask."""
+    # Labelling only the box around the selected pixels is ~25x cheaper than labelling
+    # the frame: after the opening, the box is usually just the balls.
+    x0, y0, w0, h0 = cv2.boundingRect(mask)
+    if w0 == 0:
+        return None
+    _, _, stats, centroids = cv2.connectedComponentsWithStats(
+        mask[y0 : y0 + h0, x0 : x0 + w0], connectivity=8, ltype=cv2.CV_32S
+    )
+    return stats, centroids, x0, y0
+
+
+def _blob(stats: np.ndarray, centroids: np.ndarray, label: int, x0: int, y0: int) -> Blob:
+    left, top, w, h, area = (int(v) for v in stats[label])
+    centre = (float(centroids[label, 0]) + x0, float(centroids[label, 1]) + y0)
+    return Blob(centre, area, (left + x0, top + y0, w, h))
+
+
+def largest_region(mask: np.ndarray, min_area_px: int) -> tuple[Blob | None, int]:
+    """The largest region of at least `min_area_px` (None when there is none), and how many
+    regions reach that area."""
+    labelled = _label(mask)
+    if labelled is None:
+        return None, 0
+    stats, centroids, x0, y0 = labelled
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    big = int(np.count_nonzero(areas >= min_area_px))
+    if big == 0:
+        return None, 0
+    return _blob(stats, centroids, 1 + int(np.argmax(areas)), x0, y0), big
+
+
+def regions(mask: np.ndarray, min_area_px: int) -> list[Blob]:
+    """Every region of at least `min_area_px`, largest first (ties in label order)."""
+    labelled = _label(mask)
+    if labelled is None:
+        return []
+    stats, centroids, x0, y0 = labelled
+    areas = stats[:, cv2.CC_STAT_AREA]
+    labels = [label for label in range(1, len(stats)) if areas[label] >= min_area_px]
+    labels.sort(key=lambda label: -int(areas[label]))
+    return [_blob(stats, centroids, label, x0, y0) for label in labels]
+
+
+def find_regions(image: np.ndarray, colour: ColourRange, min_area_px: int, kernel_px: int) -> list[Blob]:
+    """All regions `colour` finds in a BGR frame after the opening and the area filter,
+    largest first: what the run's vision would choose among."""
+    check_min_area_px(min_area_px)
+    return regions(select(image, colour, kernel_px), min_area_px)
