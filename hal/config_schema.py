@@ -13,13 +13,23 @@ import pydantic
 M = TypeVar("M", bound=pydantic.BaseModel)
 
 
+MESSAGE_CHARS = 300
+
+
+def shorten(text: str, limit: int = MESSAGE_CHARS) -> str:
+    """One line of at most `limit` characters: a value quoted whole (an enormous array, a
+    binary file's contents) must not bury what the line says."""
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 13].rstrip() + " ...(shortened)"
+
+
 class ConfigError(ValueError):
     """A file or flag that cannot be used. `str()` is the one line shown to the user."""
 
     def __init__(self, source: str, key: str, problem: str) -> None:
         self.source, self.key, self.problem = source, key, problem
         where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {problem}")
+        super().__init__(shorten(f"{where}: {problem}"))
 
 
 def _dotted(loc: tuple[Any, ...]) -> str:

@@ -1,17 +1,49 @@
-"""The `pointing` command line. Bad input exits with status 2 and one line naming the
-file, the key and what is allowed; a device fault exits with 1 after the arm is stopped."""
+"""The `pointing` command line, and its one error boundary.
+
+Every command ends in one of four ways: 0 done; 2 a user error (a bad file, flag, path,
+permission or full disk: one line naming it, the field and what is allowed); 1 a device
+fault (one line naming the device, after the arm was stopped); or, for anything we did not
+foresee, one line saying where the full traceback was written (`--debug` prints it).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
+import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
-from hal.config_schema import ConfigError
+from hal.config_schema import ConfigError, shorten
 from hal.errors import HalError
 from hal.registry import BACKENDS
+from pointing.cli.flags import finite_float
 
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Shows a flag's default where it has one of its own (not None, not a switch's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad flag is one line (usage is one `--help` away) and every flag's
+    default is shown in its help."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {shorten(message)} (see {self.prog} --help)\n")
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -20,9 +52,10 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pointing", description="A lab arm that learns to point the way an infant does (Chao et al., 2014)."
     )
+    parser.add_argument("--debug", action="store_true", help="print the full traceback of an unexpected error")
     sub = parser.add_subparsers(dest="command", required=True)
 
     config = sub.add_parser("config", help="print or check the configuration")
@@ -32,8 +65,9 @@ def _parser() -> argparse.ArgumentParser:
 
     look = sub.add_parser("look", help="take one frame, run the vision, save it with a mask overlay")
     _add_common(look)
-    look.add_argument("--pose", nargs=2, type=float, metavar=("J1_DEG", "J2_DEG"))
-    look.add_argument("--object", nargs=2, type=float, metavar=("X_M", "Y_M"))
+    look.add_argument("--pose", nargs=2, type=finite_float, metavar=("J1_DEG", "J2_DEG"), help="move the arm here first")
+    look.add_argument("--object", nargs=2, type=finite_float, metavar=("X_M", "Y_M"),
+                      help="place the object here first (table metres; simulated backends)")
     look.add_argument("--out", type=Path, default=Path("look"), help="directory for the PNGs")
     look.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -58,30 +92,58 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if args.command == "config":
-            from pointing.cli import config_cmd
-
-            return config_cmd.main(args)
-        if args.command == "look":
-            from pointing.cli import look_cmd
-
-            return look_cmd.main(args)
-        if args.command == "emulate":
-            return _emulate(args)
-        if args.command == "calibrate":
-            from pointing.cli import calibrate_cmd
-
-            return calibrate_cmd.main(args)
-        from pointing.cli import run_cmd
-
-        handlers = {"run": run_cmd.run, "evaluate": run_cmd.evaluate_cmd, "plots": run_cmd.plots_cmd}
-        return handlers[args.command](args)
+        return _dispatch(args)
     except ConfigError as exc:
-        print(f"pointing: error: {exc}", file=sys.stderr)
-        return 2
+        return _say(2, f"error: {exc}")
     except HalError as exc:
-        print(f"pointing: device error: {exc}", file=sys.stderr)
-        return 1
+        return _say(1, f"device error: {exc}")
+    except KeyboardInterrupt:
+        return _say(130, "stopped by Ctrl-C")
+    except OSError as exc:
+        # A path we were given cannot be used (permission, full disk, a file where a folder
+        # belongs): the user's to fix, so name the path and the reason.
+        where = exc.filename or "a file"
+        return _say(2, f"error: {where}: {exc.strerror or exc}")
+    except Exception as exc:  # noqa: BLE001 - the boundary: one line, the rest in a file
+        if args.debug:
+            traceback.print_exc()
+            return _say(1, f"internal error: {type(exc).__name__}: {exc}")
+        report = _write_traceback()
+        return _say(1, f"internal error: {type(exc).__name__}: {exc}; the full traceback is in {report} "
+                       "(or run with --debug)")
+
+
+def _say(code: int, line: str) -> int:
+    print(f"pointing: {shorten(line)}", file=sys.stderr)
+    return code
+
+
+def _write_traceback() -> str:
+    fd, path = tempfile.mkstemp(prefix=f"pointing-{time.strftime('%Y%m%d-%H%M%S')}-", suffix=".txt")
+    with os.fdopen(fd, "w") as out:
+        traceback.print_exc(file=out)
+    return path
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "config":
+        from pointing.cli import config_cmd
+
+        return config_cmd.main(args)
+    if args.command == "look":
+        from pointing.cli import look_cmd
+
+        return look_cmd.main(args)
+    if args.command == "emulate":
+        return _emulate(args)
+    if args.command == "calibrate":
+        from pointing.cli import calibrate_cmd
+
+        return calibrate_cmd.main(args)
+    from pointing.cli import run_cmd
+
+    handlers = {"run": run_cmd.run, "evaluate": run_cmd.evaluate_cmd, "plots": run_cmd.plots_cmd}
+    return handlers[args.command](args)
 
 
 def _emulate(args: argparse.Namespace) -> int:

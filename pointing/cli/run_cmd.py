@@ -15,7 +15,8 @@ from hal.config_schema import ConfigError
 from pointing.run import checkpoint as ckpt
 from pointing.run import figures, paper_check
 from pointing.setup.calibrated import apply, load_use
-from pointing.setup.config import Config, config_hash, load, with_values
+from pointing.cli.flags import int_of
+from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, config_hash, load, with_values
 from pointing.run.evaluation import evaluate
 from pointing.run.experiment import Experiment, Learner
 from pointing.run.directory import RunDirectory
@@ -186,8 +187,10 @@ def plots_cmd(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction, add_common: Any) -> None:
     p = sub.add_parser("run", help="run the whole developmental experiment")
     add_common(p)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--episodes", type=_positive)
+    p.add_argument("--seed", type=int_of(Config, "seed"), help="seeds the world, the learner and the demonstrator "
+                   "(default: the config's, 0)")
+    p.add_argument("--episodes", type=int_of(LearnerConfig, "episodes"),
+                   help="pointing episodes, one out-of-reach object each (default: the config's, 30)")
     p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
     p.add_argument("--calibration", type=Path, metavar="FILE", help="calibration.toml from `pointing calibrate`")
@@ -196,25 +199,13 @@ def add_parsers(sub: argparse._SubParsersAction, add_common: Any) -> None:
 
     p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--reach-targets", type=_non_negative)
-    p.add_argument("--point-targets", type=_non_negative)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=int_of(EvaluationConfig, "seed"),
+                   help="the evaluation's own seed (default: the run config's evaluation.seed, 1000)")
+    p.add_argument("--reach-targets", type=int_of(EvaluationConfig, "reach_targets"),
+                   help="fresh reachable targets (default: the run config's, 200)")
+    p.add_argument("--point-targets", type=int_of(EvaluationConfig, "point_targets"),
+                   help="fresh out-of-reach targets (default: the run config's, 200)")
+    p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
 
     p = sub.add_parser("plots", help="redraw the figures of a run")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
-
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be zero or more, got {text}")
-    return value
-
