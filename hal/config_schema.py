@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import datetime
+import json
 import re
-from collections.abc import Mapping
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, TypeVar, get_args
 
@@ -20,7 +22,8 @@ def shorten(text: str, limit: int = MESSAGE_CHARS) -> str:
     """One line of at most `limit` characters: a value quoted whole (an enormous array, a
     binary file's contents) must not bury what the line says."""
     line = " ".join(str(text).split())
-    return line if len(line) <= limit else line[: limit - 13].rstrip() + " ...(shortened)"
+    suffix = " ...(shortened)"
+    return line if len(line) <= limit else line[: limit - len(suffix)] + suffix
 
 
 class ConfigError(ValueError):
@@ -42,10 +45,27 @@ def _dotted(loc: tuple[Any, ...]) -> str:
     return ".".join(parts)
 
 
+MAX_FILE_BYTES = 1 << 20  # a config or calibration is a few kB; anything near this is not one
+MAX_DEPTH = 8  # the deepest table or array any of our schemas has is 4 levels down
+
+
 def validate(model: type[M], data: Mapping[str, Any], source: str, prefix: str = "") -> M:
-    """Validate `data` against `model`, turning the first problem into a ConfigError."""
+    """Validate `data` against `model`, turning the first problem into a ConfigError.
+
+    Strict: a boolean or a string is never taken for a number (TOML says what type a value
+    is, so a coerced one is a mistake in the file), while a whole number is a valid float and
+    an array a valid tuple. A table given in part keeps the defaults of the keys it leaves out.
+    """
     try:
-        return model.model_validate(dict(data))
+        merged = merge_defaults(model, dict(data))
+        try:
+            # JSON mode is pydantic's strict mode that still takes an array for a tuple.
+            text = json.dumps(merged, default=_plain)
+        except TypeError:  # values of our own types (a caller's, never a file's): lax Python mode
+            return model.model_validate(merged)
+        return model.model_validate_json(text, strict=True)
+    except RecursionError:
+        raise ConfigError(source, prefix or "(top level)", f"nested deeper than {MAX_DEPTH} levels") from None
     except pydantic.ValidationError as exc:
         first = exc.errors(include_url=False)[0]
         loc = tuple(x for x in first["loc"] if not (isinstance(x, str) and x.startswith("function-")))
@@ -59,6 +79,28 @@ def validate(model: type[M], data: Mapping[str, Any], source: str, prefix: str =
         if first["type"] == "extra_forbidden":
             message = "unknown key (allowed: " + ", ".join(_allowed_keys(model, loc)) + ")"
         raise ConfigError(source, key or "(top level)", message) from None
+
+
+def _plain(value: object) -> str:
+    if isinstance(value, (datetime.date, datetime.time)):
+        return value.isoformat()  # refused below as a string where a number belongs
+    raise TypeError(type(value).__name__)
+
+
+def merge_defaults(model: type[pydantic.BaseModel], data: dict[str, Any]) -> dict[str, Any]:
+    """`data` with every sub-table a model gives a default for filled in from that default:
+    `[vision.hand] saturation_min = 0.5` keeps the default hue range. Free-form tables (a
+    dict field, such as the held joints) are taken as given, whole."""
+    merged = dict(data)
+    for name, field in model.model_fields.items():
+        given = merged.get(name)
+        default = field.get_default(call_default_factory=True)
+        # Only a field of one model type: in a union (a USB camera or a file) the table
+        # given chooses the variant, and another variant's defaults do not belong in it.
+        if isinstance(given, dict) and isinstance(default, pydantic.BaseModel) and field.annotation is type(default):
+            base = default.model_dump(mode="json")
+            merged[name] = {**base, **merge_defaults(type(default), given)}
+    return merged
 
 
 def _allowed_keys(model: type[pydantic.BaseModel], loc: tuple[Any, ...]) -> list[str]:
@@ -99,16 +141,35 @@ def read_toml(path: Path) -> dict[str, Any]:
     """A TOML file's tables, or a ConfigError naming the file and what is wrong with it."""
     source = str(path)
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        size = Path(path).stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(source, "", f"{size} bytes is too large for this file (at most {MAX_FILE_BYTES})")
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(source, "", "file not found") from None
     except (UnicodeDecodeError, IsADirectoryError, PermissionError) as exc:
         raise ConfigError(source, "", f"cannot be read as UTF-8 text ({exc.__class__.__name__})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, "", f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(source, "", f"nested deeper than {MAX_DEPTH} levels") from None
+    check_depth(data, source)
+    return data
+
+
+def check_depth(value: object, source: str, depth: int = 0, key: str = "") -> None:
+    """Refuse tables and arrays nested deeper than any schema of ours goes."""
+    if depth > MAX_DEPTH:
+        raise ConfigError(source, key or "(top level)", f"nested deeper than {MAX_DEPTH} levels")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            check_depth(v, source, depth + 1, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, list):
+        for v in value:
+            check_depth(v, source, depth + 1, key)
 
 
 class Strict(pydantic.BaseModel):
     """Base of every file schema: unknown keys refused, values never coerced from strings."""
 
-    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)

@@ -27,6 +27,9 @@ class LimitsDeg(Strict):
     j2: ElbowRangeDeg = Field((60.0, 180.0), description="interior elbow J2 range, deg, 180 = straight (paper)")
 
 
+HELD_JOINTS = ("j3", "j4", "j5", "j6")  # the lab arm's six joints: j1, j2 move, these four are held
+
+
 class ArmConfig(Strict):
     link_lengths_m: tuple[float, float] = Field(
         (0.14, 0.20), description="upper and lower limb L1, L2, m (paper, read as cm)"
@@ -36,7 +39,7 @@ class ArmConfig(Strict):
     )
     limits_deg: LimitsDeg = LimitsDeg()
     held_deg: dict[str, float] = Field(
-        default_factory=lambda: {"j3": 0.0, "j4": 0.0, "j5": 0.0, "j6": 0.0},
+        default_factory=lambda: dict.fromkeys(HELD_JOINTS, 0.0),
         description="the four held joints and their hold positions, deg (paper: fixed)",
     )
 
@@ -50,9 +53,13 @@ class ArmConfig(Strict):
     @field_validator("held_deg")
     @classmethod
     def _held(cls, v: dict[str, float]) -> dict[str, float]:
+        if set(v) != set(HELD_JOINTS):
+            unknown = sorted(set(v) - set(HELD_JOINTS))
+            missing = sorted(set(HELD_JOINTS) - set(v))
+            said = "; ".join(s for s in (f"unknown {', '.join(unknown)}" if unknown else "",
+                                         f"missing {', '.join(missing)}" if missing else "") if s)
+            raise ValueError(f"the held joints are exactly {', '.join(HELD_JOINTS)} ({said})")
         for name, deg in v.items():
-            if name in ("j1", "j2"):
-                raise ValueError(f"{name} is an active joint and cannot be held")
             if not -360.0 <= deg <= 360.0:
                 raise ValueError(f"hold position of {name} must be in [-360, 360] deg, got {deg:g}")
         return v

@@ -26,7 +26,11 @@ BAD = [
     ("unknown sim key", "[sim]\ncamera_hight_m = 1.0\n", "sim.camera_hight_m", "unknown key"),
     ("sim band inverted", "[sim]\nout_of_reach_m = [0.1, 0.05]\n", "sim.out_of_reach_m", "lower end must be below"),
     ("rest outside limits", "[rest]\npose_deg = [10, 70]\n", "rest.pose_deg", "outside arm.limits_deg.j1"),
-    ("held active joint", "[arm.held_deg]\nj1 = 0\n", "arm.held_deg", "active joint"),
+    ("held active joint", "[arm.held_deg]\nj1 = 0\nj3 = 0\nj4 = 0\nj5 = 0\nj6 = 0\n", "arm.held_deg", "unknown j1"),
+    ("held joint missing", "[arm.held_deg]\nj3 = 0\n", "arm.held_deg", "missing j4, j5, j6"),
+    ("boolean for a number", "seed = true\n", "seed", "valid integer"),
+    ("string for a number", "[safety]\nmax_speed_deg_s = \"90\"\n", "safety.max_speed_deg_s", "valid number"),
+    ("nan for a number", "[safety]\nmax_speed_deg_s = nan\n", "safety.max_speed_deg_s", "finite"),
 ]
 
 
