@@ -1,5 +1,1 @@
-"""The `pointing` command line: one module per command, parsed in `main`."""
-
-from pointing.cli.main import main
-
-__all__ = ["main"]
+"""The `pointing` command line: `main` parses and dispatches, one module per command."""

@@ -19,7 +19,7 @@ Our reading (DESIGN.md section 4):
     (edges[-1] read as 0), and distances at or beyond the last edge stay in the last ring.
     Default (10, 40, 80, 160, 320): ring 0 is |d| < 10 px (delta_cover, "coverable"),
     1 is [10, 40), 2 [40, 80), 3 [80, 160), 4 everything from 160 px on.
-* Actions: 0 = +J1, 1 = -J1, 2 = +J2, 3 = -J2, one `step_deg` each, clamped at the joint
+* Actions: 0 = +J1, 1 = -J1, 2 = +J2, 3 = -J2, one `step_rad` each, clamped at the joint
   limits; + increases the joint angle (the paper's "clockwise" depends on the view).
 * Reward 1 / max(d, 1), so touching the target cannot divide by zero and pays at most 1.
 * Boltzmann probabilities use a max-subtracted softmax, so no temperature overflows.
@@ -30,13 +30,36 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import Field, ValidationInfo, model_validator
 
 from pointing.learner.scaling import limit_arrays
+from pointing.learner.schema import Document, FieldProblem, Float, validate
 
 ACTIONS = ("+J1", "-J1", "+J2", "-J2")
+
+
+class PolicyState(Document):
+    """What `AttemptPolicy.state_dict` writes: the Q table, one row of finite values per
+    state and one column per action (the number of rows is the reader's, given as the
+    validation context "states"), and a temperature > 0."""
+
+    q: list[list[Float]]
+    temperature: Annotated[Float, Field(gt=0.0)]
+
+    @model_validator(mode="after")
+    def _shape(self, info: ValidationInfo) -> PolicyState:
+        states = (info.context or {}).get("states")
+        widths = {len(row) for row in self.q}
+        if len(widths) > 1:
+            raise FieldProblem("q", f"has rows of different lengths {sorted(widths)}")
+        shape = (len(self.q), widths.pop() if widths else 0)
+        expected = (len(self.q) if states is None else states, len(ACTIONS))
+        if shape != expected:
+            raise FieldProblem("q", f"has shape {shape}, expected {expected}")
+        return self
 
 
 class AttemptPolicy:
@@ -46,7 +69,7 @@ class AttemptPolicy:
 
     def __init__(
         self,
-        step_deg: float = 5.0,
+        step_rad: float = math.radians(5.0),
         eta: float = 0.9,
         gamma: float = 0.1,
         t_low: float = 1e-3,
@@ -61,14 +84,14 @@ class AttemptPolicy:
             raise ValueError(f"ring_edges_px must increase strictly, got {ring_edges_px}")
         if int(sectors) != sectors or sectors < 1:
             raise ValueError(f"sectors must be a positive integer, got {sectors}")
-        for name, value in (("step_deg", step_deg), ("t_low", t_low), ("t_high", t_high)):
+        for name, value in (("step_rad", step_rad), ("t_low", t_low), ("t_high", t_high)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
         if not 0 < eta <= 1:
             raise ValueError(f"eta must be in (0, 1], got {eta}")
         if not 0 <= gamma < 1:
             raise ValueError(f"gamma must be in [0, 1), got {gamma}")
-        self.step_deg = float(step_deg)
+        self.step_rad = float(step_rad)  # the config's pointing.step_deg, in SI
         self.eta, self.gamma = float(eta), float(gamma)
         self.t_low, self.t_high = float(t_low), float(t_high)
         self.sectors = int(sectors)
@@ -115,7 +138,7 @@ class AttemptPolicy:
         if q.size < 2 or lower.size != q.size:
             raise ValueError(f"need at least 2 joints and one limit pair each, got {q.size} and {lower.size}")
         joint, sign = divmod(action, 2)
-        q[joint] += math.radians(self.step_deg) * (1.0 if sign == 0 else -1.0)
+        q[joint] += self.step_rad * (1.0 if sign == 0 else -1.0)
         return np.clip(q, lower, upper)
 
     # --- Boltzmann selection and Q-learning ----------------------------------------------
@@ -150,26 +173,11 @@ class AttemptPolicy:
         """Plain lists and floats, for a JSON checkpoint."""
         return {"q": self.q.tolist(), "temperature": self.temperature}
 
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        """Restore `state_dict` output; ValueError naming the field if it does not fit."""
-        for key in ("q", "temperature"):
-            if key not in state:
-                raise ValueError(f"attempt state: field '{key}' is missing")
-        try:
-            q = np.array(state["q"], dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("attempt state: field 'q' is not a table of numbers") from None
-        if q.shape != self.q.shape:
-            raise ValueError(f"attempt state: field 'q' has shape {q.shape}, expected {self.q.shape}")
-        if not np.all(np.isfinite(q)):
-            raise ValueError("attempt state: field 'q' holds non-finite values")
-        try:
-            t = float(state["temperature"])
-        except (TypeError, ValueError):
-            raise ValueError("attempt state: field 'temperature' is not a number") from None
-        if not (math.isfinite(t) and t > 0):
-            raise ValueError(f"attempt state: field 'temperature' must be finite and > 0, got {t}")
-        self.q, self.temperature = q, t
+    def load_state_dict(self, state: Mapping[str, Any], source: str = "attempt state", prefix: str = "") -> None:
+        """Restore `state_dict` output; ConfigError naming `source` and the field (after
+        `prefix`) if it is not a `PolicyState` for this table's states."""
+        saved = validate(PolicyState, state, source, prefix, context={"states": self.n_states})
+        self.q, self.temperature = np.array(saved.q, dtype=float), saved.temperature
 
 
 def boltzmann(values: np.ndarray, temperature: float) -> np.ndarray:

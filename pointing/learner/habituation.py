@@ -21,7 +21,31 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field, ValidationInfo, model_validator
+
+from pointing.learner.schema import Document, FieldProblem, Float, Int, validate
+
+
+class HabituationState(Document):
+    """What `Habituation.state_dict` writes: G(0), ..., G(t), each in [0, G0] (G0 is the
+    reader's, given as the validation context "g0"); t and G, when present, agree with it."""
+
+    G: Float | None = None
+    t: Annotated[Int, Field(ge=0)] | None = None
+    history: Annotated[list[Annotated[Float, Field(ge=0.0)]], Field(min_length=1)]
+
+    @model_validator(mode="after")
+    def _consistent(self, info: ValidationInfo) -> HabituationState:
+        g0 = (info.context or {}).get("g0")
+        if g0 is not None and any(g > g0 for g in self.history):
+            raise FieldProblem("history", f"holds values outside [0, {g0}]")
+        if self.t is not None and self.t != len(self.history) - 1:
+            raise FieldProblem("t", f"is {self.t} but history holds {len(self.history) - 1} stimuli")
+        if self.G is not None and self.G != self.history[-1]:
+            raise FieldProblem("G", "differs from the last entry of history")
+        return self
 
 
 class Habituation:
@@ -66,25 +90,12 @@ class Habituation:
         """Plain floats and lists, for a JSON checkpoint."""
         return {"G": self.G, "t": self.t, "history": list(self._history)}
 
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        """Restore `state_dict` output; ValueError naming the field if it does not fit."""
-        try:
-            history = [float(v) for v in state["history"]]
-        except KeyError:
-            raise ValueError("habituation state: field 'history' is missing") from None
-        except (TypeError, ValueError):
-            raise ValueError("habituation state: field 'history' must be a list of numbers") from None
-        if not history:
-            raise ValueError("habituation state: field 'history' is empty; it starts with G(0)")
-        if any(not (math.isfinite(g) and 0.0 <= g <= self.g0) for g in history):
-            raise ValueError(f"habituation state: field 'history' holds values outside [0, {self.g0}]")
-        if "t" in state and state["t"] != len(history) - 1:
-            raise ValueError(
-                f"habituation state: field 't' = {state['t']} but history holds {len(history) - 1} stimuli"
-            )
-        if "G" in state and float(state["G"]) != history[-1]:
-            raise ValueError("habituation state: field 'G' differs from the last entry of 'history'")
-        self._history = history
+    def load_state_dict(self, state: Mapping[str, Any], source: str = "habituation state",
+                        prefix: str = "") -> None:
+        """Restore `state_dict` output; ConfigError naming `source` and the field (after
+        `prefix`) if it is not a `HabituationState` within this G0."""
+        saved = validate(HabituationState, state, source, prefix, context={"g0": self.g0})
+        self._history = list(saved.history)
 
 
 class Saturation:

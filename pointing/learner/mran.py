@@ -31,26 +31,38 @@ gives e1, e2 and the e3 schedule; everything else here is our reading (DESIGN.md
 Parameter vector layout (the order of `theta_` and of the rows/columns of `P_`):
 [a0 (m), then for each unit k: a_k (m), mu_k (d), s_k (1)], d inputs and m outputs.
 
-The module is numpy plus the atomic file writer of hal.files; its only I/O is `save` / `load`,
-an .npz written and read without
-pickle.
+The module is numpy, with pydantic declaring the hyper-parameters and the saved file
+(`MranParams`, `MranFile`); its only I/O is `save` / `load`, an .npz written and read
+without pickle.
 """
 
 from __future__ import annotations
 
-import io
 import math
 import os
-import zipfile
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
-from hal.files import atomic_write_bytes
+from pointing.learner.npz import nested, read_npz, write_npz
+from pointing.learner.schema import (
+    AS_INT,
+    AS_TEXT,
+    Bool,
+    Document,
+    FieldProblem,
+    Float,
+    Header,
+    Int,
+    IntVector,
+    Matrix,
+    Vector,
+    validate,
+)
 
 FORMAT = "pointing.mran"
 FORMAT_VERSION = 1
@@ -73,11 +85,87 @@ class FitResult:
     e3: float
 
 
-# Hyper-parameters: name -> (kind, check). Kept as data so the constructor, save and load
-# all agree on the same list.
-_FLOAT_PARAMS = ("e1", "e2", "e3_start", "e3_decay", "e3_min", "kappa", "p0", "q0", "r", "prune_threshold")
-_INT_PARAMS = ("window", "prune_window")
-_BOOL_PARAMS = ("prune", "winner_only")
+NonNegative = Annotated[Float, Field(ge=0.0)]
+Positive = Annotated[Float, Field(gt=0.0)]
+AtLeastOne = Annotated[Int, Field(ge=1)]
+
+
+class MranParams(Document):
+    """The hyper-parameters, as the constructor takes them and every saved MRAN holds them;
+    in `get_params` order."""
+
+    e1: NonNegative
+    e2: NonNegative
+    e3_start: Positive
+    e3_decay: Annotated[Float, Field(gt=0.0, le=1.0)]
+    e3_min: NonNegative
+    kappa: Positive
+    p0: Positive
+    q0: NonNegative
+    r: Positive
+    prune_threshold: NonNegative
+    window: AtLeastOne
+    prune_window: AtLeastOne
+    prune: Bool
+    winner_only: Bool
+
+
+class MranFile(MranParams, Header):
+    """What `MRAN.to_arrays` writes, key by key. Fitted or not, n_inputs and n_outputs are
+    both zero or both positive; theta holds m + k (m + d + 1) parameters for k units, P is
+    its (n, n) covariance, symmetric positive definite; the window holds at most `window`
+    squared errors; one prune count per unit; no unit has zero width."""
+
+    format: Annotated[Literal["pointing.mran"], AS_TEXT]
+    version: Annotated[Literal[1], AS_INT]
+    n_inputs: Annotated[Int, Field(ge=0)]
+    n_outputs: Annotated[Int, Field(ge=0)]
+    n_seen: Annotated[Int, Field(ge=0)]
+    theta: Vector
+    P: Matrix
+    error_window: Vector
+    prune_counts: IntVector
+
+    @property
+    def n_units(self) -> int:
+        m, d = self.n_outputs, self.n_inputs
+        return 0 if m == 0 else (self.theta.size - m) // (m + d + 1)
+
+    # The checks across fields, in this order (pydantic runs them as declared).
+    @model_validator(mode="after")
+    def _sizes(self) -> MranFile:
+        d, m, n = self.n_inputs, self.n_outputs, self.theta.size
+        if (d == 0) != (m == 0):
+            raise FieldProblem("n_inputs", f"is {d} with n_outputs {m}: both are 0 (unfitted) or both positive")
+        if m == 0 and n != 0:
+            raise FieldProblem("theta", f"has {n} entries; an unfitted model has none")
+        if m and (n < m or (n - m) % (m + d + 1)):
+            raise FieldProblem("theta", f"has {n} entries, not {m} + k * {m + d + 1} for any k")
+        return self
+
+    @model_validator(mode="after")
+    def _covariance(self) -> MranFile:
+        n = self.theta.size
+        if self.P.shape != (n, n):
+            raise FieldProblem("P", f"has shape {self.P.shape}, expected {(n, n)}")
+        if not np.allclose(self.P, self.P.T, rtol=1e-9, atol=1e-12):
+            raise FieldProblem("P", "is not symmetric")
+        if n and not _positive_definite(self.P):
+            raise FieldProblem("P", "is not positive definite")
+        return self
+
+    @model_validator(mode="after")
+    def _window_and_units(self) -> MranFile:
+        window, counts, m = self.error_window, self.prune_counts, self.n_outputs
+        if window.size > self.window or np.any(window < 0):
+            raise FieldProblem("error_window", f"must hold at most {self.window} non-negative squared errors, "
+                                               f"has shape {window.shape}")
+        if counts.shape != (self.n_units,) or np.any(counts < 0):
+            raise FieldProblem("prune_counts", f"must hold one non-negative count per unit, {(self.n_units,)}, "
+                                               f"has shape {counts.shape}")
+        if self.n_units and np.any(self.theta[m:].reshape(self.n_units, -1)[:, -1] == 0.0):
+            raise FieldProblem("theta", "holds a unit of zero width")
+        return self
 
 
 class MRAN:
@@ -109,27 +197,22 @@ class MRAN:
         prune_window: int = 48,
         winner_only: bool = False,
     ) -> None:
-        self.e1 = float(e1)
-        self.e2 = float(e2)
-        self.e3_start = float(e3_start)
-        self.e3_decay = float(e3_decay)
-        self.e3_min = float(e3_min)
-        self.window = int(window)
-        self.kappa = float(kappa)
-        self.p0 = float(p0)
-        self.q0 = float(q0)
-        self.r = float(r)
-        self.prune = bool(prune)
-        self.prune_threshold = float(prune_threshold)
-        self.prune_window = int(prune_window)
-        self.winner_only = bool(winner_only)
-        _check_params(self.get_params())
+        given = {"e1": e1, "e2": e2, "e3_start": e3_start, "e3_decay": e3_decay, "e3_min": e3_min,
+                 "kappa": kappa, "p0": p0, "q0": q0, "r": r, "prune_threshold": prune_threshold,
+                 "window": window, "prune_window": prune_window, "prune": prune, "winner_only": winner_only}
+        p = validate(MranParams, given, "MRAN")
+        self.e1, self.e2 = p.e1, p.e2
+        self.e3_start, self.e3_decay, self.e3_min = p.e3_start, p.e3_decay, p.e3_min
+        self.window = p.window
+        self.kappa, self.p0, self.q0, self.r = p.kappa, p.p0, p.q0, p.r
+        self.prune, self.prune_threshold, self.prune_window = p.prune, p.prune_threshold, p.prune_window
+        self.winner_only = p.winner_only
         self._reset_state()
 
     # --- scikit-learn-like surface ---------------------------------------------------------
 
     def get_params(self) -> dict[str, Any]:
-        return {name: getattr(self, name) for name in (*_FLOAT_PARAMS, *_INT_PARAMS, *_BOOL_PARAMS)}
+        return {name: getattr(self, name) for name in MranParams.model_fields}
 
     def _reset_state(self) -> None:
         self.n_inputs_ = 0
@@ -403,72 +486,20 @@ class MRAN:
     def from_arrays(
         cls, arrays: Mapping[str, np.ndarray], source: str = "<arrays>", prefix: str = ""
     ) -> MRAN:
-        """Rebuild from `to_arrays` output; ValueError naming `source` and the field if wrong."""
-        f = NpzFields(arrays, source, prefix)
-        if str(f.get("format", "U", ())) != FORMAT:
-            raise ValueError(f"{source}: field '{prefix}format' is not {FORMAT!r}")
-        if int(f.get("version", "i", ())) != FORMAT_VERSION:
-            raise ValueError(f"{source}: field '{prefix}version' is not {FORMAT_VERSION}")
-        params: dict[str, Any] = {}
-        for name in _FLOAT_PARAMS:
-            params[name] = float(f.get(name, "f", ()))
-        for name in _INT_PARAMS:
-            params[name] = int(f.get(name, "i", ()))
-        for name in _BOOL_PARAMS:
-            params[name] = bool(f.get(name, "b", ()))
-        try:
-            _check_params(params)
-        except _ParamError as exc:
-            raise ValueError(f"{source}: field '{prefix}{exc.field}' {exc.message}") from None
-        model = cls(**params)
+        """Rebuild from `to_arrays` output, the arrays whose keys start with `prefix`;
+        ConfigError naming `source` and the field (its key) if they are not an `MranFile`."""
+        return cls.from_file(validate(MranFile, nested(arrays, source, prefix), source, prefix))
 
-        d = int(f.get("n_inputs", "i", ()))
-        m = int(f.get("n_outputs", "i", ()))
-        if d < 0 or m < 0 or (d == 0) != (m == 0):
-            raise ValueError(
-                f"{source}: fields '{prefix}n_inputs', '{prefix}n_outputs' are inconsistent ({d}, {m})"
-            )
-        theta = f.get("theta", "f", None)
-        if theta.ndim != 1:
-            raise ValueError(f"{source}: field '{prefix}theta' must be 1-D, has shape {theta.shape}")
-        n = theta.size
-        if m == 0:
-            if n != 0:
-                raise ValueError(f"{source}: field '{prefix}theta' must be empty for an unfitted model")
-            n_units = 0
-        else:
-            n_units, rest = divmod(n - m, m + d + 1)
-            if n < m or rest != 0:
-                raise ValueError(
-                    f"{source}: field '{prefix}theta' has {n} entries, not {m} + k * {m + d + 1} for any k"
-                )
-        P = f.get("P", "f", (n, n))
-        if not np.allclose(P, P.T, rtol=1e-9, atol=1e-12):
-            raise ValueError(f"{source}: field '{prefix}P' is not symmetric")
-        if n and not _positive_definite(P):
-            raise ValueError(f"{source}: field '{prefix}P' is not positive definite")
-        window = f.get("error_window", "f", None)
-        if window.ndim != 1 or window.size > params["window"] or np.any(window < 0):
-            raise ValueError(
-                f"{source}: field '{prefix}error_window' must hold at most {params['window']} "
-                f"non-negative squared errors, has shape {window.shape}"
-            )
-        counts = f.get("prune_counts", "i", (n_units,))
-        n_seen = int(f.get("n_seen", "i", ()))
-        if n_seen < 0 or np.any(counts < 0):
-            raise ValueError(
-                f"{source}: fields '{prefix}n_seen' / '{prefix}prune_counts' must be non-negative"
-            )
-        f.no_extras()
-
-        model.n_inputs_, model.n_outputs_ = d, m
-        model.theta_ = theta.astype(float).copy()
-        if m and n_units and np.any(model.widths_ == 0.0):
-            raise ValueError(f"{source}: field '{prefix}theta' holds a unit of zero width")
-        model.P_ = P.astype(float).copy()
-        model.error_window_ = deque((float(v) for v in window), maxlen=model.window)
-        model.prune_counts_ = counts.astype(np.int64).copy()
-        model.n_seen_ = n_seen
+    @classmethod
+    def from_file(cls, saved: MranFile) -> MRAN:
+        """The model a validated `MranFile` describes."""
+        model = cls(**saved.model_dump(include=set(MranParams.model_fields)))
+        model.n_inputs_, model.n_outputs_ = saved.n_inputs, saved.n_outputs
+        model.theta_ = saved.theta.astype(float).copy()
+        model.P_ = saved.P.astype(float).copy()
+        model.error_window_ = deque((float(v) for v in saved.error_window), maxlen=model.window)
+        model.prune_counts_ = saved.prune_counts.astype(np.int64).copy()
+        model.n_seen_ = saved.n_seen
         return model
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -477,31 +508,8 @@ class MRAN:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> MRAN:
-        """Read a file written by `save`; ValueError naming the file and field on anything wrong."""
+        """Read a file written by `save`; ConfigError naming the file and field on anything wrong."""
         return cls.from_arrays(read_npz(path), source=str(path))
-
-
-class _ParamError(ValueError):
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"{field} {message}")
-        self.field, self.message = field, message
-
-
-def _check_params(p: Mapping[str, Any]) -> None:
-    for name in _FLOAT_PARAMS:
-        if not math.isfinite(p[name]):
-            raise _ParamError(name, f"must be finite, got {p[name]}")
-    for name in ("e3_start", "e3_decay", "kappa", "p0", "r"):
-        if p[name] <= 0:
-            raise _ParamError(name, f"must be > 0, got {p[name]}")
-    for name in ("e1", "e2", "e3_min", "q0", "prune_threshold"):
-        if p[name] < 0:
-            raise _ParamError(name, f"must be >= 0, got {p[name]}")
-    if p["e3_decay"] > 1:
-        raise _ParamError("e3_decay", f"must be in (0, 1], got {p['e3_decay']}")
-    for name in _INT_PARAMS:
-        if p[name] < 1:
-            raise _ParamError(name, f"must be >= 1, got {p[name]}")
 
 
 def _positive_definite(P: np.ndarray) -> bool:
@@ -510,69 +518,3 @@ def _positive_definite(P: np.ndarray) -> bool:
     except np.linalg.LinAlgError:
         return False
     return True
-
-
-# --- .npz without pickle, shared with the sensorimotor map ---------------------------------
-
-
-def write_npz(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray]) -> None:
-    """np.savez to exactly `path` (numpy would append .npz to a bare name), atomically:
-    an interrupted save never damages the previous file."""
-    for name, value in arrays.items():
-        if np.asarray(value).dtype.kind == "O":
-            raise TypeError(f"field {name!r} is an object array; it would need pickle")
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    atomic_write_bytes(Path(path), buffer.getvalue())
-
-
-def read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Every array of an .npz, read with allow_pickle=False; ValueError naming file and field."""
-    source = str(path)
-    try:
-        npz = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        raise ValueError(
-            f"{source}: field '(archive)': not a readable .npz file, truncated or damaged ({exc})"
-        ) from None
-    if not isinstance(npz, np.lib.npyio.NpzFile):
-        raise ValueError(f"{source}: field '(archive)': a bare .npy array, not an .npz archive")
-    out: dict[str, np.ndarray] = {}
-    with npz:
-        for key in npz.files:
-            try:
-                out[key] = npz[key]
-            except Exception as exc:  # noqa: BLE001 - any damage to a member is that field's fault
-                why = f"{exc.__class__.__name__}: {exc}"
-                raise ValueError(f"{source}: field '{key}' cannot be read ({why})") from None
-    return out
-
-
-class NpzFields:
-    """Typed, shape-checked access to a dict of arrays; remembers which keys were used."""
-
-    def __init__(self, arrays: Mapping[str, np.ndarray], source: str, prefix: str = "") -> None:
-        self.arrays, self.source, self.prefix = arrays, source, prefix
-        self.used: set[str] = set()
-
-    def get(self, name: str, kind: str, shape: tuple[int, ...] | None) -> np.ndarray:
-        key = self.prefix + name
-        if key not in self.arrays:
-            raise ValueError(f"{self.source}: field '{key}' is missing")
-        self.used.add(key)
-        value = np.asarray(self.arrays[key])
-        ok_kind = {"f": "fiu", "i": "iu", "b": "b", "U": "U"}[kind]
-        if value.dtype.kind not in ok_kind:
-            raise ValueError(f"{self.source}: field '{key}' has dtype {value.dtype}, expected kind {kind!r}")
-        if shape is not None and value.shape != shape:
-            raise ValueError(f"{self.source}: field '{key}' has shape {value.shape}, expected {shape}")
-        if kind == "f" and not np.all(np.isfinite(value)):
-            raise ValueError(f"{self.source}: field '{key}' holds non-finite values")
-        return value
-
-    def no_extras(self) -> None:
-        extras = sorted(k for k in self.arrays if k.startswith(self.prefix) and k not in self.used)
-        if extras:
-            raise ValueError(f"{self.source}: field '{extras[0]}' is not part of the format")

@@ -12,16 +12,52 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import model_validator
 
-from pointing.learner.mran import MRAN, FitResult, NpzFields, read_npz, write_npz
+from pointing.learner.mran import MRAN, FitResult, MranFile
+from pointing.learner.npz import nested, read_npz, write_npz
+from pointing.learner.schema import AS_INT, AS_TEXT, FieldProblem, Header, Vector, validate
 from pointing.learner.scaling import BoxScaler, RangeScaler
 
 FORMAT = "pointing.sensorimotor"
 FORMAT_VERSION = 1
 _MRAN_PREFIX = "mran."
+
+
+class SensorimotorFile(Header):
+    """What `SensorimotorMap.to_arrays` writes: the input box (x_min, y_min, x_max, y_max)
+    px, a non-empty range per joint (rad) with lower < upper, and the MRAN under `mran.`,
+    fitted to 2 image coordinates and one output per joint, or not fitted."""
+
+    format: Annotated[Literal["pointing.sensorimotor"], AS_TEXT]
+    version: Annotated[Literal[1], AS_INT]
+    input_box: Vector
+    joint_lower: Vector
+    joint_upper: Vector
+    mran: MranFile
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SensorimotorFile:
+        box, lower, upper = self.input_box, self.joint_lower, self.joint_upper
+        if box.shape != (4,):
+            raise FieldProblem("input_box", f"has shape {box.shape}, expected (4,)")
+        if not (box[0] < box[2] and box[1] < box[3]):
+            raise FieldProblem("input_box", f"needs x_min < x_max and y_min < y_max, got {box.tolist()}")
+        if lower.size == 0:
+            raise FieldProblem("joint_lower", "is empty; one lower limit per joint is needed")
+        if upper.shape != lower.shape:
+            raise FieldProblem("joint_upper", f"has shape {upper.shape}, expected {lower.shape} like joint_lower")
+        if np.any(upper <= lower):
+            raise FieldProblem("joint_upper", f"must exceed joint_lower joint by joint, got {upper.tolist()} "
+                                              f"and {lower.tolist()}")
+        m = self.mran
+        if m.n_outputs and (m.n_inputs != 2 or m.n_outputs != lower.size):
+            raise FieldProblem("mran.n_outputs", f"with n_inputs: {m.n_outputs} outputs from {m.n_inputs} inputs "
+                                                 f"do not match 2 image coordinates and {lower.size} joints")
+        return self
 
 
 class SensorimotorMap:
@@ -93,38 +129,19 @@ class SensorimotorMap:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SensorimotorMap:
-        """Read a file written by `save`; ValueError naming the file and field on anything wrong."""
+        """Read a file written by `save`; ConfigError naming the file and field on anything wrong."""
         return cls.from_arrays(read_npz(path), str(path))
 
     @classmethod
-    def from_arrays(cls, arrays: Mapping[str, np.ndarray], source: str = "<arrays>") -> SensorimotorMap:
-        """Rebuild from `to_arrays` output (e.g. inside a checkpoint); ValueError naming
-        `source` and the field if anything is missing, mis-shaped or extra."""
-        own = {k: v for k, v in arrays.items() if not k.startswith(_MRAN_PREFIX)}
-        f = NpzFields(own, source)
-        if str(f.get("format", "U", ())) != FORMAT:
-            raise ValueError(f"{source}: field 'format' is not {FORMAT!r}")
-        if int(f.get("version", "i", ())) != FORMAT_VERSION:
-            raise ValueError(f"{source}: field 'version' is not {FORMAT_VERSION}")
-        box = f.get("input_box", "f", (4,))
-        lower = f.get("joint_lower", "f", None)
-        if lower.ndim != 1 or lower.size == 0:
-            raise ValueError(
-                f"{source}: field 'joint_lower' must be a non-empty 1-D array, has shape {lower.shape}"
-            )
-        upper = f.get("joint_upper", "f", lower.shape)
-        f.no_extras()
-        mran = MRAN.from_arrays(arrays, source=source, prefix=_MRAN_PREFIX)
-        if mran.fitted_ and (mran.n_inputs_ != 2 or mran.n_outputs_ != lower.size):
-            raise ValueError(
-                f"{source}: field '{_MRAN_PREFIX}n_outputs' / '{_MRAN_PREFIX}n_inputs' do not match "
-                f"2 image coordinates and {lower.size} joints"
-            )
-        try:
-            inputs = BoxScaler(*box)
-        except ValueError as exc:
-            raise ValueError(f"{source}: field 'input_box': {exc}") from None
-        try:
-            return cls(mran, inputs, list(zip(lower, upper)))
-        except ValueError as exc:
-            raise ValueError(f"{source}: fields 'joint_lower' / 'joint_upper': {exc}") from None
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], source: str = "<arrays>",
+                    prefix: str = "") -> SensorimotorMap:
+        """Rebuild from `to_arrays` output, the arrays whose keys start with `prefix` (e.g.
+        inside a checkpoint); ConfigError naming `source` and the field (its key) if they
+        are not a `SensorimotorFile`."""
+        return cls.from_file(validate(SensorimotorFile, nested(arrays, source, prefix), source, prefix))
+
+    @classmethod
+    def from_file(cls, saved: SensorimotorFile) -> SensorimotorMap:
+        """The map a validated `SensorimotorFile` describes."""
+        return cls(MRAN.from_file(saved.mran), BoxScaler(*saved.input_box),
+                   list(zip(saved.joint_lower, saved.joint_upper)))

@@ -2,8 +2,9 @@
 
 The orange fingertip and the pink object are found by colour in one pass over a BGR frame:
 one HSV conversion, one mask per colour, a small morphological opening, and the largest
-connected region of each mask. A constant-velocity Kalman filter per blob smooths the
-positions and gates jumps. `check_cover` is the paper's Coverable Checking Module.
+connected region of each mask, from each frame alone. (A Kalman filter per blob was tried and
+removed: on sim frames with sensor noise, blur, JPEG, pink distractors and dropouts it did not
+improve detection; README, "Benchmarks".) `check_cover` is the paper's Coverable Checking Module.
 
 The colour primitives (what a `ColourRange` selects, the opening, the connected regions as
 `Blob`s, and the exact meaning of hue, saturation and value) live in `segmentation.colour`, shared with
@@ -19,8 +20,6 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from segmentation.colour import (
     DEG_PER_HUE_UNIT,
@@ -41,8 +40,8 @@ from segmentation.colour import (
 
 # The colour primitives are re-exported: callers keep importing them from here.
 __all__ = [
-    "DEG_PER_HUE_UNIT", "HUE_UNITS", "Blob", "BlobTrack", "ColourRange", "CoverResult", "Detections",
-    "Estimate", "Masks", "Percept", "Point", "Segmenter", "Vision", "VisionParams", "capture_radius",
+    "DEG_PER_HUE_UNIT", "HUE_UNITS", "Blob", "ColourRange", "CoverResult", "Detections",
+    "Masks", "Point", "Segmenter", "VisionParams", "capture_radius",
     "captured", "check_cover", "check_image", "coverable", "detect", "distance_px", "hue_lut",
 ]
 
@@ -52,22 +51,13 @@ __all__ = [
 
 @dataclass(frozen=True)
 class VisionParams:
-    """Everything the vision needs; built from the config by `pointing.setup.build_vision`.
-
-    `process_noise_px` is the standard deviation of the blob's velocity change per frame
-    (px/frame, white-noise acceleration); `coast_frames` is how many frames a track without
-    a measurement keeps predicting before it is dropped.
-    """
+    """Everything the vision needs; built from the config by `pointing.setup.build_vision`."""
 
     hand: ColourRange
     object: ColourRange
     min_area_px: int = 20
     kernel_px: int = 3
     cover_threshold_px: float = 10.0
-    gate_px: float = 60.0
-    process_noise_px: float = 4.0
-    measurement_noise_px: float = 0.5
-    coast_frames: int = 3
 
     def __post_init__(self) -> None:
         for name in ("hand", "object"):
@@ -75,13 +65,9 @@ class VisionParams:
                 raise ValueError(f"{name} must be a ColourRange, got {type(getattr(self, name)).__name__}")
         check_min_area_px(self.min_area_px)
         check_kernel_px(self.kernel_px)
-        if not isinstance(self.coast_frames, int) or self.coast_frames < 0:
-            raise ValueError(f"coast_frames must be an integer >= 0, got {self.coast_frames!r}")
-        for name in ("cover_threshold_px", "gate_px", "process_noise_px", "measurement_noise_px"):
-            value = getattr(self, name)
-            finite_in(name, value, 0.0, math.inf)
-            if value <= 0.0:
-                raise ValueError(f"{name} must be > 0, got {value!r}")
+        finite_in("cover_threshold_px", self.cover_threshold_px, 0.0, math.inf)
+        if self.cover_threshold_px <= 0.0:
+            raise ValueError(f"cover_threshold_px must be > 0, got {self.cover_threshold_px!r}")
 
 
 # --- results ---------------------------------------------------------------------------------
@@ -139,136 +125,15 @@ def _segmenter(params: VisionParams) -> Segmenter:
 
 
 def detect(image: np.ndarray, params: VisionParams, with_masks: bool = False) -> Detections:
-    """Both blobs of one BGR frame (stateless; `Vision` adds the tracking)."""
+    """Both blobs of one BGR frame."""
     return _segmenter(params).detect(image, with_masks)
-
-
-# --- tracking --------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A filtered blob position. `measured` is false while the track coasts on its prediction;
-    `started` is true on the frame a track began (first sight, or a jump past the gate)."""
-
-    position: Point
-    velocity: Point
-    measured: bool
-    started: bool
-    missing_frames: int
-
-
-class BlobTrack:
-    """Constant-velocity Kalman filter on one blob's centroid, state (u, u', v, v') per frame."""
-
-    def __init__(self, gate_px: float, process_noise_px: float, measurement_noise_px: float,
-                 coast_frames: int = 3) -> None:
-        self.gate_px = gate_px
-        self.process_noise_px = process_noise_px
-        self.measurement_noise_px = measurement_noise_px
-        self.coast_frames = coast_frames
-        self._kf: KalmanFilter | None = None
-        self._missing = 0
-
-    @property
-    def active(self) -> bool:
-        return self._kf is not None
-
-    def reset(self) -> None:
-        self._kf = None
-        self._missing = 0
-
-    def update(self, measurement: Point | None) -> Estimate | None:
-        """Advance one frame with this frame's centroid (None: not seen)."""
-        if self._kf is None:
-            return self._start(measurement) if measurement is not None else None
-        self._kf.predict()
-        if measurement is None:
-            self._missing += 1
-            if self._missing > self.coast_frames:
-                self.reset()
-                return None
-            return self._estimate(measured=False, started=False)
-        z = np.asarray(measurement, dtype=float)
-        predicted = self._kf.x[[0, 2], 0]
-        if float(np.hypot(*(z - predicted))) > self.gate_px:
-            # Too far to be the same motion: a new placement or a different region won.
-            return self._start(measurement)
-        self._kf.update(z)
-        self._missing = 0
-        return self._estimate(measured=True, started=False)
-
-    def _start(self, measurement: Point) -> Estimate:
-        kf = KalmanFilter(dim_x=4, dim_z=2)
-        kf.F = np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
-                         [0.0, 0.0, 1.0, 1.0], [0.0, 0.0, 0.0, 1.0]])
-        kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
-        r2 = self.measurement_noise_px**2
-        kf.R = np.eye(2) * r2
-        kf.Q = Q_discrete_white_noise(dim=2, dt=1.0, var=self.process_noise_px**2, block_size=2)
-        # The velocity of a new track is unknown but below the gate, or it would not be one track.
-        v2 = (self.gate_px / 2.0) ** 2
-        kf.P = np.diag([r2, v2, r2, v2])
-        kf.x = np.array([[measurement[0]], [0.0], [measurement[1]], [0.0]])
-        self._kf, self._missing = kf, 0
-        return self._estimate(measured=True, started=True)
-
-    def _estimate(self, measured: bool, started: bool) -> Estimate:
-        assert self._kf is not None
-        x = self._kf.x[:, 0]
-        position, velocity = (float(x[0]), float(x[2])), (float(x[1]), float(x[3]))
-        return Estimate(position, velocity, measured, started, self._missing)
-
-
-@dataclass(frozen=True)
-class Percept:
-    """One observed frame: the raw detections and the filtered positions."""
-
-    detections: Detections
-    hand: Estimate | None
-    object: Estimate | None
-
-    @property
-    def hand_px(self) -> Point | None:
-        return self.hand.position if self.hand else None
-
-    @property
-    def object_px(self) -> Point | None:
-        return self.object.position if self.object else None
-
-
-class Vision:
-    """The stateful vision module: segmentation plus one track per blob."""
-
-    def __init__(self, params: VisionParams) -> None:
-        self.params = params
-        self.segmenter = Segmenter(params)
-        self._tracks = {name: self._track() for name in ("hand", "object")}
-
-    def _track(self) -> BlobTrack:
-        p = self.params
-        return BlobTrack(p.gate_px, p.process_noise_px, p.measurement_noise_px, p.coast_frames)
-
-    def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
-        return self.segmenter.detect(image, with_masks)
-
-    def observe(self, image: np.ndarray, with_masks: bool = False) -> Percept:
-        detections = self.detect(image, with_masks)
-        hand, obj = (
-            self._tracks[name].update(blob.centre if blob else None)
-            for name, blob in (("hand", detections.hand), ("object", detections.object))
-        )
-        return Percept(detections, hand, obj)
-
-    def reset(self) -> None:
-        for track in self._tracks.values():
-            track.reset()
 
 
 # --- coverable check (paper 3.2.2) -----------------------------------------------------------
 
 
 CoverHow = Literal["captured", "close", "far", "no_object", "no_hand"]
+
 
 
 @dataclass(frozen=True)

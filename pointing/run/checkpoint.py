@@ -1,39 +1,126 @@
 """Checkpoints: one .npz, written atomically, read without pickle, refused when it does not fit.
 
-The arrays of the sensorimotor map sit beside one JSON document (the run state, the
-excitation history, the Q table, the random generator, the world's snapshot). A checkpoint
-names the config it was made with; resuming under another config is refused.
+The arrays of the sensorimotor map (`map.` + a `SensorimotorFile`'s keys) sit beside one
+JSON document under `meta` (a `CheckpointDocument`: the run state, the excitation
+history, the Q table, the random generator, the world's snapshot). A checkpoint names the
+config it was made with, and the build that wrote it; resuming under another config is
+refused. Every refusal is one line: the file, the field, what is wrong, and which build
+wrote the checkpoint.
+
+The document's keys and values are those of the builds before it was declared; the only
+addition, `build`, is optional, so their checkpoints resume and they ignore it in ours.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Final, Literal
 
 import numpy as np
+import pydantic
+from pydantic import ConfigDict, Field
 
 from hal.config_schema import ConfigError
-from pointing.learner.mran import read_npz, write_npz
+from pointing.learner.attempt import PolicyState
+from pointing.learner.habituation import HabituationState
+from pointing.learner.npz import nested, read_npz, write_npz
+from pointing.learner.schema import AS_INT, AS_TEXT, Document, Float, Header, Int, Text, validate, validate_json
+from pointing.learner.sensorimotor import SensorimotorFile
+from pointing.run.state import RunState
 
-FORMAT = "pointing.checkpoint"
-VERSION = 1
+FORMAT: Final = "pointing.checkpoint"
+VERSION: Final = 1
 MAP_PREFIX = "map."
+UNRECORDED = "an earlier build, which did not record itself"
+
+
+@functools.cache
+def this_build() -> str:
+    try:
+        version = metadata.version("pointing-stack")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    return f"pointing-stack {version} (checkpoint version {VERSION})"
+
+
+class PcgWords(Document):
+    state: Int
+    inc: Int
+
+
+class RngState(Document):
+    """numpy's `bit_generator.state` of the learner's PCG64 generator."""
+
+    bit_generator: Literal["PCG64"]
+    state: PcgWords
+    has_uint32: Int
+    uinteger: Int
+
+
+class CheckpointDocument(Header):
+    """The JSON document of a checkpoint (`meta`)."""
+
+    format: Annotated[Literal["pointing.checkpoint"], AS_TEXT] = FORMAT
+    version: Annotated[Literal[1], AS_INT] = VERSION
+    config_hash: Text
+    build: Text | None = None  # which build wrote it; the builds before this field say nothing
+    state: RunState
+    habituation: HabituationState
+    policy: PolicyState
+    rng: RngState
+    world: dict[str, Any] | None  # the backend's snapshot, its own to check (None: not resumable)
+    events_offset: Annotated[Int, Field(ge=0)]  # bytes of events.jsonl the checkpoint accounts for
+    wall_time_s: Annotated[Float, Field(ge=0.0)]
+
+
+class CheckpointFile(Document):
+    """The .npz: the document as JSON text, and the map's arrays, checked once the document
+    has said which build wrote them."""
+
+    meta: Text
+    map: dict[str, Any]
+
+
+class _Preamble(pydantic.BaseModel):
+    """What any version of the document says first: what it is, its version, its build."""
+
+    model_config = ConfigDict(extra="ignore")
+    format: Literal["pointing.checkpoint"]
+    version: Int
+    build: Text | None = None
+
+
+DOCUMENT: pydantic.TypeAdapter[CheckpointDocument] = pydantic.TypeAdapter(CheckpointDocument)
+PREAMBLE: pydantic.TypeAdapter[_Preamble] = pydantic.TypeAdapter(_Preamble)
 
 
 @dataclass
 class Checkpoint:
     config_hash: str
-    meta: dict[str, Any]
-    map_arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]  # the document as plain JSON values, less format, version and config_hash
+    map_arrays: dict[str, np.ndarray]  # the map's arrays, `map.` removed from their keys
+    document: CheckpointDocument
+    map: SensorimotorFile
+
+    @property
+    def build(self) -> str:
+        return self.document.build or UNRECORDED
 
 
-def write(path: Path, checkpoint: Checkpoint) -> None:
-    document = {"format": FORMAT, "version": VERSION, "config_hash": checkpoint.config_hash, **checkpoint.meta}
-    arrays = {MAP_PREFIX + k: v for k, v in checkpoint.map_arrays.items()}
-    arrays["meta"] = np.array(json.dumps(document, sort_keys=True))
+def write(path: Path, document: CheckpointDocument, map_arrays: dict[str, np.ndarray]) -> None:
+    arrays = {MAP_PREFIX + k: v for k, v in map_arrays.items()}
+    arrays["meta"] = np.array(json.dumps(document.model_dump(mode="json"), sort_keys=True))
     write_npz(path, arrays)
+
+
+def refused(exc: ConfigError, build: str | None = None) -> ConfigError:
+    """`exc` as a checkpoint's refusal, naming the build that wrote it when that is known."""
+    by = "" if build is None else f" (written by {build})"
+    return ConfigError(exc.source, exc.key, f"checkpoint refused: {exc.problem}{by}")
 
 
 def read(path: Path, expected_config_hash: str | None = None) -> Checkpoint:
@@ -42,24 +129,23 @@ def read(path: Path, expected_config_hash: str | None = None) -> Checkpoint:
         raise ConfigError(source, "", "no checkpoint here (the run never reached its first checkpoint)")
     try:
         arrays = read_npz(path)
-    except ValueError as exc:
-        raise ConfigError(source, "", f"checkpoint refused: {exc}") from None
-    if "meta" not in arrays or arrays["meta"].dtype.kind != "U" or arrays["meta"].shape != ():
-        raise ConfigError(source, "meta", "checkpoint refused: its description is missing or malformed")
+        archive = validate(CheckpointFile, nested(arrays, source), source)
+        preamble = validate_json(PREAMBLE, archive.meta, source, "meta")
+    except ConfigError as exc:
+        raise refused(exc) from None
+    build = preamble.build or UNRECORDED
+    if preamble.version != VERSION:
+        raise ConfigError(source, "meta.version", f"checkpoint refused: version {preamble.version}, written by "
+                                                  f"{build}; this build ({this_build()}) reads version {VERSION}")
     try:
-        document = json.loads(str(arrays["meta"]))
-    except json.JSONDecodeError as exc:
-        raise ConfigError(source, "meta", f"checkpoint refused: not JSON ({exc})") from None
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise ConfigError(source, "meta.format", f"checkpoint refused: not a {FORMAT} file")
-    if document.get("version") != VERSION:
-        raise ConfigError(source, "meta.version", f"checkpoint refused: version {document.get('version')}, "
-                                                  f"this build reads version {VERSION}")
-    found = document.get("config_hash")
-    if expected_config_hash is not None and found != expected_config_hash:
-        raise ConfigError(source, "meta.config_hash",
-                          f"checkpoint refused: made with config {str(found)[:12]}..., this run's config is "
-                          f"{expected_config_hash[:12]}...; resume with the config the run started with")
-    meta = {k: v for k, v in document.items() if k not in ("format", "version", "config_hash")}
+        document = validate_json(DOCUMENT, archive.meta, source, "meta")
+        if expected_config_hash is not None and document.config_hash != expected_config_hash:
+            raise ConfigError(source, "meta.config_hash",
+                              f"made with config {document.config_hash[:12]}..., this run's config is "
+                              f"{expected_config_hash[:12]}...; resume with the config the run started with")
+        saved_map = validate(SensorimotorFile, archive.map, source, "map")
+    except ConfigError as exc:
+        raise refused(exc, build) from None
+    meta = {k: v for k, v in json.loads(archive.meta).items() if k not in ("format", "version", "config_hash")}
     maps = {k[len(MAP_PREFIX):]: v for k, v in arrays.items() if k.startswith(MAP_PREFIX)}
-    return Checkpoint(str(found), meta, maps)
+    return Checkpoint(document.config_hash, meta, maps, document, saved_map)

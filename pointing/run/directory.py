@@ -54,7 +54,7 @@ class RunDirectory:
         path = self.file(self.CONFIG)
         if not path.is_file():
             raise ConfigError(str(self.path), "--resume", "not a run directory (no config.toml)")
-        return load(path)
+        return load(path, recorded=True)
 
     def calibration(self) -> Path | None:
         """The run's own copy of the calibration it was started with, if any."""

@@ -9,7 +9,7 @@ checkpoint can hold and a resumed run can continue from.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,13 +22,9 @@ from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.mran import FitResult
 from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
 from pointing.perception.percept import Eyes, Sight, VisionLost
-from pointing.run.state import RunState, StageRecord
+from pointing.run.state import PendingAction, PointingPattern, ReachSample, RunState, StageRecord
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.perception.vision import check_cover
-
-PLACE_IN_REACH = "place_in_reach"
-PLACE_OUT_OF_REACH = "place_out_of_reach"
-GO_TO_REST = "go_to_rest"
 
 
 @dataclass(frozen=True)
@@ -63,7 +59,7 @@ class Learner:
     saturation: Saturation
 
 
-def rehearsal_index(reaching: list[dict[str, Any]], near_px: np.ndarray | None, nearest: int,
+def rehearsal_index(reaching: Sequence[ReachSample], near_px: np.ndarray | None, nearest: int,
                     rng: np.random.Generator) -> int:
     """Which hand-eye sample to rehearse beside a pointing sample at `near_px`: with
     `nearest` = k > 0, one of the k samples seen nearest to it in the image, else any. The
@@ -71,7 +67,7 @@ def rehearsal_index(reaching: list[dict[str, Any]], near_px: np.ndarray | None, 
     what needs rehearsing (ours)."""
     if nearest <= 0 or near_px is None:
         return int(rng.integers(len(reaching)))
-    hands = np.array([r["hand_px"] for r in reaching], dtype=float)
+    hands = np.array([r.hand_px for r in reaching], dtype=float)
     order = np.argsort(np.hypot(*(hands - np.asarray(near_px, dtype=float)).T), kind="stable")
     return int(order[int(rng.integers(min(nearest, len(order))))])
 
@@ -119,7 +115,7 @@ class Experiment:
         self.limits = robot.arm.limits
         if not state.stages:
             state.stages.append(StageRecord(Stage.A_BABBLING.value, 0))
-            state.pending.append(GO_TO_REST)
+            state.pending.append(PendingAction.GO_TO_REST)
 
     # --- the loop ------------------------------------------------------------------------
     @property
@@ -147,12 +143,12 @@ class Experiment:
     def _settle_debts(self) -> None:
         while self.state.pending:
             debt = self.state.pending[0]
-            if debt == GO_TO_REST:
+            if debt is PendingAction.GO_TO_REST:
                 self.arm.move_to(np.array(self.params.rest_pose))
                 self._check_rest_area(self.eyes.look())
-            elif debt == PLACE_IN_REACH:
+            elif debt is PendingAction.PLACE_IN_REACH:
                 self.robot.demonstrator.place(Placement.IN_REACH)
-            elif debt == PLACE_OUT_OF_REACH:
+            elif debt is PendingAction.PLACE_OUT_OF_REACH:
                 self.robot.demonstrator.place(Placement.OUT_OF_REACH)
             else:
                 raise ValueError(f"unknown pending action {debt!r}")
@@ -191,7 +187,7 @@ class Experiment:
         self.log("reach", {"covered": cover.covered, "how": cover.how, "distance_px": cover.distance_px})
         saturated = self._stimulus(1.0 if cover.covered else 0.0)
         if not saturated:
-            self.state.pending.append(PLACE_IN_REACH)
+            self.state.pending.append(PendingAction.PLACE_IN_REACH)
 
     # --- stages (c) and (d): attempts at an object out of reach ------------------------------
     def _attempt(self) -> None:
@@ -246,7 +242,7 @@ class Experiment:
             # Hidden under the arm after a missed capture: look again from the rest pose.
             if state.capture_tries < self.params.capture_retries:
                 state.capture_tries += 1
-                state.pending.append(GO_TO_REST)
+                state.pending.append(PendingAction.GO_TO_REST)
                 self.log("capture", {"covered": False, "how": "object_hidden", "try": state.capture_tries})
                 return
             self._end_episode(success=False)
@@ -262,8 +258,7 @@ class Experiment:
             return
         if cover.covered:
             assert state.target_px is not None and state.reacted_joints is not None
-            state.memory.append({"target_px": state.target_px, "joints": state.reacted_joints,
-                                 "hand_px": state.reacted_hand_px})
+            state.memory.append(PointingPattern.of(state.target_px, state.reacted_joints, state.reacted_hand_px))
             self._train_on_memory()
         self._end_episode(success=cover.covered)
         self._transition(Event.CAPTURED)
@@ -279,9 +274,9 @@ class Experiment:
         for replay in range(self.params.replay_passes):
             for index in self.rng.permutation(len(memory)):
                 pattern = memory[int(index)]
-                joints = np.array(pattern["joints"])
-                self._train(np.array(pattern["target_px"]), joints, grow=replay == 0 and index == newest)
-                self._rehearse(np.array(pattern["target_px"]))
+                joints = np.array(pattern.joints)
+                self._train(np.array(pattern.target_px), joints, grow=replay == 0 and index == newest)
+                self._rehearse(np.array(pattern.target_px))
                 for point in self._along_the_pointing_line(pattern):
                     self._train(point, joints, grow=False)
                     self._rehearse(point)
@@ -291,12 +286,12 @@ class Experiment:
         for i in range(self.params.rehearsal_per_pattern if reaching else 0):
             k = self.params.rehearsal_nearest if (near_px is not None and i == 0) else 0
             sample = reaching[rehearsal_index(reaching, near_px, k, self.rng)]
-            self._train(np.array(sample["hand_px"]), np.array(sample["joints"]), grow=False)
+            self._train(np.array(sample.hand_px), np.array(sample.joints), grow=False)
 
-    def _along_the_pointing_line(self, pattern: dict[str, Any]) -> list[np.ndarray]:
-        if pattern.get("hand_px") is None:
+    def _along_the_pointing_line(self, pattern: PointingPattern) -> list[np.ndarray]:
+        if pattern.hand_px is None:
             return []
-        return pointing_line(np.array(pattern["hand_px"]), np.array(pattern["target_px"]), self.params.eye_px,
+        return pointing_line(np.array(pattern.hand_px), np.array(pattern.target_px), self.params.eye_px,
                              self.params.line_span, self.params.line_samples)
 
     def _consolidate_reaching(self) -> None:
@@ -308,13 +303,12 @@ class Experiment:
         for replay in range(self.params.reach_replay_passes):
             for index in self.rng.permutation(len(samples)):
                 sample = samples[int(index)]
-                self._train(np.array(sample["hand_px"]), np.array(sample["joints"]), grow=replay == 0)
+                self._train(np.array(sample.hand_px), np.array(sample.joints), grow=replay == 0)
 
     def _train(self, inputs_px: np.ndarray, joints: np.ndarray, remember: bool = False,
                **options: object) -> FitResult:
         if remember:
-            self.state.reach_memory.append({"hand_px": [float(v) for v in inputs_px],
-                                            "joints": [float(v) for v in joints]})
+            self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit, **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
@@ -351,8 +345,9 @@ class Experiment:
         new = next_stage(old, event)
         if event is Event.SATURATED and old in REST_ON_SATURATION:
             self._consolidate_reaching()
-            state.pending.append(GO_TO_REST)  # the demonstrator's cue to change the placement
-            state.pending.append(PLACE_IN_REACH if new is Stage.B_REACH else PLACE_OUT_OF_REACH)
+            state.pending.append(PendingAction.GO_TO_REST)  # the demonstrator's cue to change the placement
+            state.pending.append(PendingAction.PLACE_IN_REACH if new is Stage.B_REACH
+                                 else PendingAction.PLACE_OUT_OF_REACH)
             if old is Stage.B_REACH:
                 state.reaching_end_iteration = state.iteration
                 state.neurons_at_reaching_end = self.learner.sensorimotor.n_units
@@ -361,7 +356,7 @@ class Experiment:
         if event in (Event.CAPTURED, Event.GAVE_UP):
             self.learner.policy.lower_temperature()
             if state.episode < self.params.episodes:
-                state.pending.append(PLACE_OUT_OF_REACH)
+                state.pending.append(PendingAction.PLACE_OUT_OF_REACH)
         self.learner.habituation.reset()  # every change of constraint starts G afresh
         if new is not old or event in (Event.CAPTURED, Event.GAVE_UP):
             state.stages[-1].end_iteration = state.iteration
@@ -388,7 +383,7 @@ class Experiment:
         if state.stages[-1].stimuli == 0 and state.stages[-1].start_iteration == state.iteration:
             state.stages.pop()  # the (f) loop opened a stage that never ran
         state.finished = True
-        state.pending.append(GO_TO_REST)
+        state.pending.append(PendingAction.GO_TO_REST)
         self._settle_debts()
 
     # --- records -----------------------------------------------------------------------------

@@ -90,10 +90,10 @@ class Runner:
             return RunOutcome(self.directory, done, already_finished=True)
         loaded = ckpt.read(self.directory.checkpoint, self.hash)
         learner, state, rng = self._restore(loaded)
-        self.wall_before = float(loaded.meta.get("wall_time_s", 0.0))
-        self.directory.open_events(truncate_to=int(loaded.meta["events_offset"]))
+        self.wall_before = loaded.document.wall_time_s
+        self.directory.open_events(truncate_to=loaded.document.events_offset)
         self._event(state, "resumed", {"tick": state.tick})
-        return self._run(learner, state, rng, world_snapshot=loaded.meta.get("world"))
+        return self._run(learner, state, rng, world_snapshot=loaded.document.world)
 
     # --- the loop ----------------------------------------------------------------------
     def _run(self, learner: Learner, state: RunState, rng: np.random.Generator,
@@ -164,32 +164,37 @@ class Runner:
     def _write_checkpoint(self, robot: Robot, experiment: Experiment, started: float,
                           snapshot: dict[str, Any] | None) -> None:
         learner = experiment.learner
-        meta = {
-            "state": experiment.state.to_json(),
-            "habituation": learner.habituation.state_dict(),
-            "policy": learner.policy.state_dict(),
-            "rng": experiment.rng.bit_generator.state,
-            "world": snapshot,
-            "events_offset": self.directory.events_offset(),
-            "wall_time_s": self.wall_before + time.monotonic() - started,
-        }
-        ckpt.write(self.directory.checkpoint,
-                   ckpt.Checkpoint(self.hash, meta, learner.sensorimotor.to_arrays()))
+        document = ckpt.CheckpointDocument(
+            config_hash=self.hash,
+            build=ckpt.this_build(),
+            state=experiment.state,
+            habituation=learner.habituation.state_dict(),
+            policy=learner.policy.state_dict(),
+            rng=experiment.rng.bit_generator.state,
+            world=snapshot,
+            events_offset=self.directory.events_offset(),
+            wall_time_s=self.wall_before + time.monotonic() - started,
+        )
+        ckpt.write(self.directory.checkpoint, document, learner.sensorimotor.to_arrays())
 
     def _restore(self, loaded: ckpt.Checkpoint) -> tuple[Learner, RunState, np.random.Generator]:
+        """The learner, the run state and the generator of a checkpoint that `ckpt.read`
+        validated; what only this config can judge (G0, the Q table's states) is judged here."""
         source = str(self.directory.checkpoint)
+        document = loaded.document
         try:
-            sensorimotor = SensorimotorMap.from_arrays(loaded.map_arrays, source)
+            sensorimotor = SensorimotorMap.from_file(loaded.map)
             learner = build_learner(self.config, sensorimotor.inputs.box)
             learner.sensorimotor = sensorimotor
-            learner.habituation.load_state_dict(loaded.meta["habituation"])
-            learner.policy.load_state_dict(loaded.meta["policy"])
-            state = RunState.from_json(loaded.meta["state"], source)
+            learner.habituation.load_state_dict(loaded.meta["habituation"], source, "meta.habituation")
+            learner.policy.load_state_dict(loaded.meta["policy"], source, "meta.policy")
             rng = learner_rng(self.config.seed)
-            rng.bit_generator.state = loaded.meta["rng"]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(source, "", f"checkpoint refused: {exc}") from None
-        return learner, state, rng
+            rng.bit_generator.state = document.rng.model_dump()
+        except ConfigError as exc:
+            raise ckpt.refused(exc, loaded.build) from None
+        except (TypeError, ValueError) as exc:
+            raise ckpt.refused(ConfigError(source, "", str(exc)), loaded.build) from None
+        return learner, document.state, rng
 
     def _event(self, state: RunState, kind: str, data: dict[str, Any]) -> None:
         self.directory.event({"tick": state.tick, "stage": state.stage, "kind": kind, **data})

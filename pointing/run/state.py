@@ -3,27 +3,125 @@
 Learned models (the sensorimotor map, the Q table, the excitation history) live in their
 own objects; this is the rest: where the LCAS schedule is, the counters, and the records
 that become metrics.json.
+
+The records are typed, and the types are the schema of the run state in a checkpoint:
+`RUN_STATE` validates the JSON against these dataclasses and TypedDicts themselves
+(strictly: nothing is coerced, an unknown key is refused; a run-state key left out takes
+its default, as it always did, while a record's keys are all required). The JSON is that
+of the build before them: a pending action is its enum's value, a sample or a pattern an
+object with the same keys.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-from typing import Any
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Annotated, Any
 
+import pydantic
+from pydantic import AfterValidator, with_config
+from typing_extensions import TypedDict
+
+from hal.config_schema import ConfigError
 from pointing.learner.lcas import Stage
+from pointing.learner.schema import RECORD, validate_json
 
 
+def _a_stage(name: str) -> str:
+    if name not in Stage._value2member_map_:
+        raise ValueError(f"{name!r} is not a stage; allowed: {', '.join(s.value for s in Stage)}")
+    return name
+
+
+StageName = Annotated[str, AfterValidator(_a_stage)]
+"""A `Stage` by its value, as the records and metrics.json write it."""
+
+
+class PendingAction(StrEnum):
+    """I/O a tick still owes the world before it may move and look."""
+
+    GO_TO_REST = "go_to_rest"
+    PLACE_IN_REACH = "place_in_reach"
+    PLACE_OUT_OF_REACH = "place_out_of_reach"
+
+
+@with_config(RECORD)
+@dataclass(frozen=True)
+class ReachSample:
+    """A hand-eye sample: where the hand was seen (px) with the joints (rad) that put it there."""
+
+    hand_px: tuple[float, float]
+    joints: tuple[float, ...]
+
+    @classmethod
+    def of(cls, hand_px: Iterable[float], joints: Iterable[float]) -> ReachSample:
+        return cls(_pixel(hand_px), tuple(float(v) for v in joints))
+
+
+@with_config(RECORD)
+@dataclass(frozen=True)
+class PointingPattern:
+    """A stored pointing gesture: the object where first seen (px), the pose the
+    demonstrator recognised (rad), and where the hand was seen in it (px; None if unseen)."""
+
+    target_px: tuple[float, float]
+    joints: tuple[float, ...]
+    hand_px: tuple[float, float] | None
+
+    @classmethod
+    def of(cls, target_px: Iterable[float], joints: Iterable[float],
+           hand_px: Iterable[float] | None) -> PointingPattern:
+        return cls(_pixel(target_px), tuple(float(v) for v in joints), None if hand_px is None else _pixel(hand_px))
+
+
+def _pixel(p: Iterable[float]) -> tuple[float, float]:
+    u, v = p
+    return float(u), float(v)
+
+
+@with_config(RECORD)
 @dataclass
 class StageRecord:
-    name: str
+    name: StageName
     start_iteration: int
     end_iteration: int | None = None
     stimuli: int = 0
 
 
+@with_config(RECORD)
+class ExcitationRecord(TypedDict):
+    """One stimulus of metrics.json's excitation history."""
+
+    stimulus: int
+    stage: StageName
+    G: float
+    S: float
+    saturated: bool
+
+
+@with_config(RECORD)
+class Move(TypedDict):
+    kind: str  # "mran", "q" or "random"
+    joints_deg: list[float]
+    hand_px: list[float] | None
+
+
+@with_config(RECORD)
+class Trajectory(TypedDict):
+    """The moves of one pointing episode, for metrics.json."""
+
+    episode: int
+    target_px: list[float] | None
+    start_px: list[float] | None
+    moves: list[Move]
+
+
+@with_config(RECORD)
 @dataclass
 class RunState:
-    stage: str = Stage.A_BABBLING.value
+    stage: StageName = Stage.A_BABBLING.value
     iteration: int = 0  # MRAN training iterations (partial_fit calls)
     stimulus: int = 0  # stimuli seen in the whole run
     tick: int = 0
@@ -33,41 +131,43 @@ class RunState:
     reacted_joints: list[float] | None = None  # the pose the demonstrator recognised
     reacted_hand_px: list[float] | None = None  # where the hand was seen in that pose
     capture_tries: int = 0
-    pending: list[str] = field(default_factory=list)  # I/O still owed to the world
+    pending: list[PendingAction] = field(default_factory=list)  # I/O still owed to the world
     stages: list[StageRecord] = field(default_factory=list)
     neurons: list[int] = field(default_factory=list)
     erms: list[float] = field(default_factory=list)
-    excitation: list[dict[str, Any]] = field(default_factory=list)
+    excitation: list[ExcitationRecord] = field(default_factory=list)
     attempts_per_episode: list[int] = field(default_factory=list)
     episode_success: list[bool] = field(default_factory=list)
     interactions: int = 0
-    trajectories: list[dict[str, Any]] = field(default_factory=list)
-    memory: list[dict[str, list[float]]] = field(default_factory=list)  # pointing patterns
-    reach_memory: list[dict[str, list[float]]] = field(default_factory=list)  # hand-eye samples
+    trajectories: list[Trajectory] = field(default_factory=list)
+    memory: list[PointingPattern] = field(default_factory=list)  # pointing patterns
+    reach_memory: list[ReachSample] = field(default_factory=list)  # hand-eye samples
     reaching_end_iteration: int | None = None
     neurons_at_reaching_end: int | None = None
     rest_px: list[float] | None = None  # where the hand appears at rest, seen at the first rest
     hand_unseen: int = 0
-    forced_saturations: list[str] = field(default_factory=list)
+    forced_saturations: list[StageName] = field(default_factory=list)
     finished: bool = False
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain JSON values: records as objects, pending actions as their values."""
+        return RUN_STATE.dump_python(self, mode="json")
 
     @classmethod
-    def from_json(cls, data: dict[str, Any], source: str) -> RunState:
-        known = set(cls.__dataclass_fields__)
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"{source}: run state: unknown fields {sorted(unknown)}")
-        values = dict(data)
+    def from_json(cls, data: Any, source: str, prefix: str = "state") -> RunState:
+        """`to_json` output back; ConfigError naming `source` and the field (after `prefix`)
+        if it is not a run state."""
         try:
-            values["stages"] = [StageRecord(**s) for s in values.get("stages", [])]
-            Stage(values.get("stage", Stage.A_BABBLING.value))
-            return cls(**values)
+            text = json.dumps(data, allow_nan=False)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{source}: run state: {exc}") from None
+            raise ConfigError(source, prefix, f"not JSON values ({exc})") from None
+        return validate_json(RUN_STATE, text, source, prefix)
 
     @property
     def current_stage(self) -> Stage:
         return Stage(self.stage)
+
+
+RUN_STATE: pydantic.TypeAdapter[RunState] = pydantic.TypeAdapter(RunState)
+"""The run state's schema: these types, validated from a checkpoint's JSON."""
+

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from pointing.learner.attempt import AttemptPolicy
-from pointing.setup.config import Config
+from pointing.setup.config import Config, in_si
 from pointing.run.experiment import Learner, LearnerParams
 from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.mran import MRAN
@@ -15,15 +13,15 @@ from pointing.learner.sensorimotor import SensorimotorMap
 
 
 def joint_limits(config: Config) -> list[tuple[float, float]]:
-    lim = config.arm.limits_deg
-    return [(math.radians(a), math.radians(b)) for a, b in (lim.j1, lim.j2)]
+    """(lower, upper) per joint, rad."""
+    return [(lim.lower, lim.upper) for lim in in_si(config).joint_limits]
 
 
 def build_learner(config: Config, input_box_px: tuple[float, float, float, float]) -> Learner:
     ln = config.learner
     sensorimotor = SensorimotorMap(MRAN(**ln.mran.model_dump()), input_box_px, joint_limits(config))
     a = ln.attempt
-    policy = AttemptPolicy(step_deg=config.pointing.step_deg, eta=a.eta, gamma=a.gamma, t_low=a.t_low,
+    policy = AttemptPolicy(step_rad=in_si(config).joint_step, eta=a.eta, gamma=a.gamma, t_low=a.t_low,
                            t_high=a.t_high, sectors=a.sectors, ring_edges_px=a.ring_edges_px)
     h = ln.habituation
     return Learner(sensorimotor, policy, Habituation(h.tau, h.alpha, h.g0), Saturation(h.phi, h.psi, h.epsilon))
@@ -31,7 +29,7 @@ def build_learner(config: Config, input_box_px: tuple[float, float, float, float
 
 def learner_params(config: Config, eye_px: tuple[float, float] | None) -> LearnerParams:
     """`eye_px`: where the pointing line starts (`pointing.setup.camera_model.eye_px`), None for the hand."""
-    ln = config.learner
+    ln, si = config.learner, in_si(config)
     return LearnerParams(
         episodes=ln.episodes,
         max_attempts=ln.max_attempts_per_episode,
@@ -45,10 +43,10 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         babbling_novelty=ln.babbling_novelty,
         checkpoint_every=ln.checkpoint_every,
         cover_threshold_px=config.vision.cover_threshold_px,
-        rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
+        rest_pose=si.rest_pose,
         rest_radius_px=config.rest.radius_px,
         rehearsal_nearest=ln.rehearsal_nearest,
-        at_limit=math.radians(ln.at_limit_deg),
+        at_limit=si.at_limit,
     )
 
 

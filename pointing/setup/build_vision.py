@@ -18,7 +18,4 @@ def vision_params(config: Config) -> VisionParams:
         min_area_px=v.min_area_px,
         kernel_px=v.kernel_px,
         cover_threshold_px=v.cover_threshold_px,
-        gate_px=v.gate_px,
-        process_noise_px=v.process_noise_px,
-        measurement_noise_px=v.measurement_noise_px,
     )

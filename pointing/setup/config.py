@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -112,9 +113,6 @@ class VisionConfig(Strict):
     cover_threshold_px: float = Field(10.0, gt=0.0, le=500.0, description="delta_cover, px (paper)")
     min_area_px: int = Field(20, ge=1, description="smallest region taken for a ball, px (ours)")
     kernel_px: int = Field(3, ge=1, le=31, description="morphological opening kernel, px, odd (ours)")
-    gate_px: float = Field(60.0, gt=0.0, description="Kalman gate: a jump larger than this restarts the track, px (ours)")
-    process_noise_px: float = Field(4.0, gt=0.0, description="Kalman process noise, px per frame (ours)")
-    measurement_noise_px: float = Field(0.5, gt=0.0, description="Kalman measurement noise, px (ours)")
     hand: ColourConfig = ColourConfig(hue_deg=(15.0, 45.0))
     object: ColourConfig = ColourConfig(hue_deg=(305.0, 350.0))
 
@@ -321,38 +319,71 @@ class Config(Strict):
 # --- building the plain objects the core uses ---------------------------------------------
 
 
+@dataclass(frozen=True)
+class SiValues:
+    """Every config value the core takes in SI, converted here and nowhere else: the
+    file's degrees as radians (rates in rad/s). Lengths (m), times (s) and pixels are
+    taken as the file gives them."""
+
+    joint_limits: tuple[JointLimits, ...]  # J1, J2
+    held: dict[str, float]
+    max_speed: float  # rad/s
+    arrival_tolerance: float
+    hold_tolerance: float
+    angle_tolerance: float
+    joint_step: float  # the attempt module's step, and how near straight a pointing elbow must be
+    rest_pose: tuple[float, float]
+    at_limit: float  # a joint this near a limit is a censored target
+
+
+def in_si(config: Config) -> SiValues:
+    rad = math.radians
+    lim, s = config.arm.limits_deg, config.safety
+    return SiValues(
+        joint_limits=tuple(JointLimits(rad(a), rad(b)) for a, b in (lim.j1, lim.j2)),
+        held={k: rad(v) for k, v in config.arm.held_deg.items()},
+        max_speed=rad(s.max_speed_deg_s),
+        arrival_tolerance=rad(s.arrival_tolerance_deg),
+        hold_tolerance=rad(s.hold_tolerance_deg),
+        angle_tolerance=rad(config.pointing.angle_tolerance_deg),
+        joint_step=rad(config.pointing.step_deg),
+        rest_pose=(rad(config.rest.pose_deg[0]), rad(config.rest.pose_deg[1])),
+        at_limit=rad(config.learner.at_limit_deg),
+    )
+
+
 def arm_spec(config: Config) -> ArmSpec:
-    lim = config.arm.limits_deg
+    si = in_si(config)
     return ArmSpec(
         joint_names=("j1", "j2"),
         link_lengths=config.arm.link_lengths_m,
-        limits=tuple(JointLimits(math.radians(a), math.radians(b)) for a, b in (lim.j1, lim.j2)),
-        held={k: math.radians(v) for k, v in config.arm.held_deg.items()},
+        limits=si.joint_limits,
+        held=si.held,
         plane_height=config.arm.plane_height_m,
     )
 
 
 def robot_spec(config: Config) -> RobotSpec:
-    s = config.safety
+    s, si = config.safety, in_si(config)
     arm = arm_spec(config)
     return RobotSpec(
         arm=arm,
         safety=SafetySpec(
-            max_speed=math.radians(s.max_speed_deg_s),
+            max_speed=si.max_speed,
             watchdog_timeout=s.watchdog_s,
             control_period=s.control_period_s,
             move_timeout=s.move_timeout_s,
-            arrival_tolerance=math.radians(s.arrival_tolerance_deg),
-            hold_tolerance=math.radians(s.hold_tolerance_deg),
+            arrival_tolerance=si.arrival_tolerance,
+            hold_tolerance=si.hold_tolerance,
         ),
         camera=CameraSpec(config.camera.width_px, config.camera.height_px, config.camera.max_frame_age_s),
         pointing=PointingCriterion(
             arm,
             eye_offset=config.pointing.eye_offset_m,
-            angle_tolerance=math.radians(config.pointing.angle_tolerance_deg),
-            straight_tolerance=math.radians(config.pointing.step_deg),
+            angle_tolerance=si.angle_tolerance,
+            straight_tolerance=si.joint_step,
         ),
-        rest_pose=(math.radians(config.rest.pose_deg[0]), math.radians(config.rest.pose_deg[1])),
+        rest_pose=si.rest_pose,
         seed=config.seed,
     )
 
@@ -360,14 +391,38 @@ def robot_spec(config: Config) -> RobotSpec:
 # --- files ----------------------------------------------------------------------------------
 
 
-def load(path: Path | None, overrides: dict[str, Any] | None = None) -> Config:
+# Keys an earlier build wrote into every run directory's config.toml, with the only value
+# they could take there without changing what this build does. The Kalman tracking they
+# configured was measured and removed; a run recorded with them at these values resumes.
+RETIRED_KEYS: dict[tuple[str, str], float] = {
+    ("vision", "gate_px"): 60.0,
+    ("vision", "process_noise_px"): 4.0,
+    ("vision", "measurement_noise_px"): 0.5,
+}
+
+
+def load(path: Path | None, overrides: dict[str, Any] | None = None, *, recorded: bool = False) -> Config:
     """Read and validate a config file (None: the defaults), then apply CLI overrides; the
-    configured backend's section is validated with it (`Config.backend_options`)."""
+    configured backend's section is validated with it (`Config.backend_options`).
+    `recorded`: the file is a run directory's own record, which may hold retired keys."""
     source = str(path) if path is not None else "defaults"
     data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
+    if recorded:
+        _drop_retired(data, source)
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
     sections = _pop_backend_sections(data, source)
     return _with_sections(validate(Config, data, source), sections, source)
+
+
+def _drop_retired(data: dict[str, Any], source: str) -> None:
+    for (table, key), value in RETIRED_KEYS.items():
+        section = data.get(table)
+        if isinstance(section, dict) and key in section:
+            if section[key] != value:
+                raise ConfigError(source, f"{table}.{key}", f"= {section[key]!r} was recorded by an earlier build "
+                                  "and this build no longer has it (only the old default "
+                                  f"{value:g} can be resumed here)")
+            del section[key]
 
 
 def with_values(config: Config, data: dict[str, Any], source: str) -> Config:

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.config_schema import ConfigError
 from pointing.learner.attempt import AttemptPolicy, boltzmann
 
 LIMITS = ((math.radians(30), math.radians(110)), (math.radians(60), math.radians(180)))
@@ -190,17 +191,19 @@ def test_state_dict_round_trips_through_json() -> None:
 @pytest.mark.parametrize(
     "state,field",
     [
-        ({"temperature": 1.0}, "'q' is missing"),
-        ({"q": [[0.0] * 4] * 40}, "'temperature' is missing"),
-        ({"q": [[0.0] * 4] * 39, "temperature": 1.0}, "'q' has shape"),
-        ({"q": [[math.nan] * 4] * 40, "temperature": 1.0}, "'q' holds non-finite"),
-        ({"q": "table", "temperature": 1.0}, "'q'"),
-        ({"q": [[0.0] * 4] * 40, "temperature": 0.0}, "'temperature'"),
-        ({"q": [[0.0] * 4] * 40, "temperature": "hot"}, "'temperature'"),
+        ({"temperature": 1.0}, "q: missing"),
+        ({"q": [[0.0] * 4] * 40}, "temperature: missing"),
+        ({"q": [[0.0] * 4] * 39, "temperature": 1.0}, r"q: has shape \(39, 4\), expected \(40, 4\)"),
+        ({"q": [[0.0] * 4] * 39 + [[0.0] * 3], "temperature": 1.0}, "q: has rows of different lengths"),
+        ({"q": [[math.nan] * 4] * 40, "temperature": 1.0}, r"q\[0\]\[0\]: Input should be a finite number"),
+        ({"q": "table", "temperature": 1.0}, "q: Input should be a valid list"),
+        ({"q": [[0.0] * 4] * 40, "temperature": 0.0}, "temperature: Input should be greater than 0"),
+        ({"q": [[0.0] * 4] * 40, "temperature": "hot"}, "temperature: Input should be a valid number"),
+        ({"q": [[0.0] * 4] * 40, "temperature": 1.0, "T": 2.0}, "T: not part of the format"),
     ],
 )
 def test_load_state_dict_refuses_bad_state(state, field) -> None:
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         AttemptPolicy().load_state_dict(state)
 
 
@@ -208,7 +211,7 @@ def test_load_state_dict_refuses_bad_state(state, field) -> None:
     "bad",
     [
         {"ring_edges_px": (10, 5)}, {"ring_edges_px": ()}, {"sectors": 0},
-        {"eta": 0.0}, {"gamma": 1.0}, {"step_deg": -5},
+        {"eta": 0.0}, {"gamma": 1.0}, {"step_rad": -5},
     ],
 )
 def test_bad_parameters_are_refused(bad) -> None:

@@ -111,3 +111,18 @@ def test_hash_covers_only_what_differs_from_the_defaults(tmp_path) -> None:
     changed.write_text("[learner]\nepisodes = 29\n")
     assert config_hash(load(explicit)) == config_hash(load(None))
     assert config_hash(load(changed)) != config_hash(load(None))
+
+
+def test_a_run_recorded_with_the_retired_kalman_keys_at_their_defaults_still_loads(tmp_path):
+    path = tmp_path / "config.toml"
+    path.write_text("[vision]\ngate_px = 60.0\nprocess_noise_px = 4.0\nmeasurement_noise_px = 0.5\n")
+    assert load(path, recorded=True) == load(None)
+    with pytest.raises(ConfigError, match=r"vision.gate_px: unknown key"):
+        load(path)  # a user's own file: the key is gone
+
+
+def test_a_run_recorded_with_a_retired_key_changed_is_refused_naming_it(tmp_path):
+    path = tmp_path / "config.toml"
+    path.write_text("[vision]\ngate_px = 30.0\n")
+    with pytest.raises(ConfigError, match=r"vision.gate_px: = 30.0 was recorded by an earlier build"):
+        load(path, recorded=True)

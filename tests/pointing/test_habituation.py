@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.config_schema import ConfigError
 from pointing.learner.habituation import Habituation, Saturation
 
 
@@ -113,17 +114,19 @@ def test_state_dict_round_trips_through_json() -> None:
 @pytest.mark.parametrize(
     "state,field",
     [
-        ({}, "'history' is missing"),
-        ({"history": []}, "'history' is empty"),
-        ({"history": "abc"}, "'history'"),
-        ({"history": [1.0, 2.0]}, "'history' holds values outside"),
-        ({"history": [1.0, float("nan")]}, "'history' holds values outside"),
-        ({"history": [1.0, 0.8], "t": 5}, "'t'"),
-        ({"history": [1.0, 0.8], "G": 0.5}, "'G'"),
+        ({}, "history: missing"),
+        ({"history": []}, "history: List should have at least 1 item"),
+        ({"history": "abc"}, "history: Input should be a valid list"),
+        ({"history": [1.0, 2.0]}, r"history: holds values outside \[0, 1.0\]"),
+        ({"history": [1.0, -0.5]}, r"history\[1\]: Input should be greater than or equal to 0"),
+        ({"history": [1.0, float("nan")]}, r"history\[1\]: Input should be a finite number"),
+        ({"history": [1.0, 0.8], "t": 5}, "t: is 5 but history holds 1 stimuli"),
+        ({"history": [1.0, 0.8], "G": 0.5}, "G: differs from the last entry of history"),
+        ({"history": [1.0, "0.8"]}, r"history\[1\]: Input should be a valid number"),
     ],
 )
 def test_load_state_dict_refuses_bad_state(state, field) -> None:
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ConfigError, match=field):
         Habituation().load_state_dict(state)
 
 

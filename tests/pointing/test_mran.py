@@ -9,6 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from hal.config_schema import ConfigError
 from pointing.learner.mran import MRAN, NotFittedError, read_npz
 from pointing.learner.scaling import BoxScaler, RangeScaler
 
@@ -356,21 +357,33 @@ def tamper(tmp_path, change) -> str:
     return str(path)
 
 
+def _zero_width(a: dict) -> None:
+    a["theta"][2 + 4] = 0.0  # unit 0's width: after its 2 weights and 2 centre coordinates
+
+
 TAMPERED = [
-    ("missing key", lambda a: a.pop("P"), "'P' is missing"),
-    ("missing hyper-parameter", lambda a: a.pop("kappa"), "'kappa' is missing"),
-    ("wrong shape", lambda a: a.update(P=a["P"][:-1, :-1]), "'P' has shape"),
-    ("theta length", lambda a: a.update(theta=a["theta"][:-1]), "'theta'"),
-    ("prune counts", lambda a: a.update(prune_counts=np.zeros(3, dtype=np.int64)), "'prune_counts'"),
-    ("wrong dtype", lambda a: a.update(theta=a["theta"].astype(str)), "'theta' has dtype"),
-    ("nan", lambda a: a["theta"].__setitem__(3, np.nan), "'theta' holds non-finite"),
-    ("asymmetric P", lambda a: a["P"].__setitem__((0, 1), a["P"][0, 1] + 1.0), "'P' is not symmetric"),
-    ("indefinite P", lambda a: a.update(P=-a["P"]), "'P' is not positive definite"),
-    ("bad hyper-parameter", lambda a: a.update(window=np.array(0)), "'window' must be >= 1"),
-    ("window too long", lambda a: a.update(error_window=np.ones(60)), "'error_window'"),
-    ("extra key", lambda a: a.update(sneaky=np.zeros(2)), "'sneaky'"),
-    ("wrong format", lambda a: a.update(format=np.array("something.else")), "'format'"),
-    ("pickled object", lambda a: a.update(theta=np.array([{"a": 1}], dtype=object)), "'theta'"),
+    ("missing key", lambda a: a.pop("P"), "P: missing"),
+    ("missing hyper-parameter", lambda a: a.pop("kappa"), "kappa: missing"),
+    ("wrong shape", lambda a: a.update(P=a["P"][:-1, :-1]), "P: has shape"),
+    ("theta length", lambda a: a.update(theta=a["theta"][:-1]), "theta: has 71 entries, not 2 + k * 5"),
+    ("theta 2-D", lambda a: a.update(theta=a["theta"][None, :]), "theta: has shape (1, 72), expected a 1-D array"),
+    ("prune counts", lambda a: a.update(prune_counts=np.zeros(3, dtype=np.int64)),
+     "prune_counts: must hold one non-negative count per unit, (14,), has shape (3,)"),
+    ("wrong dtype", lambda a: a.update(theta=a["theta"].astype(str)), "theta: has dtype"),
+    ("float for an integer", lambda a: a.update(window=np.array(48.5)), "window: has dtype float64, expected integers"),
+    ("integer for a boolean", lambda a: a.update(prune=np.array(1)), "prune: has dtype int64, expected booleans"),
+    ("array for a scalar", lambda a: a.update(n_seen=np.array([1, 2])), "n_seen: has shape (2,), expected a single"),
+    ("nan", lambda a: a["theta"].__setitem__(3, np.nan), "theta: holds non-finite"),
+    ("asymmetric P", lambda a: a["P"].__setitem__((0, 1), a["P"][0, 1] + 1.0), "P: is not symmetric"),
+    ("indefinite P", lambda a: a.update(P=-a["P"]), "P: is not positive definite"),
+    ("bad hyper-parameter", lambda a: a.update(window=np.array(0)), "window: Input should be greater than or equal"),
+    ("window too long", lambda a: a.update(error_window=np.ones(60)), "error_window: must hold at most 48"),
+    ("sizes", lambda a: a.update(n_inputs=np.array(0)), "n_inputs: is 0 with n_outputs 2"),
+    ("zero width", _zero_width, "theta: holds a unit of zero width"),
+    ("extra key", lambda a: a.update(sneaky=np.zeros(2)), "sneaky: not part of the format"),
+    ("wrong format", lambda a: a.update(format=np.array("something.else")), "format: Input should be 'pointing.mran'"),
+    ("newer version", lambda a: a.update(version=np.array(2)), "version: Input should be 1"),
+    ("pickled object", lambda a: a.update(theta=np.array([{"a": 1}], dtype=object)), "theta: cannot be read"),
 ]
 
 
@@ -383,10 +396,10 @@ def test_load_refuses_tampered_files_naming_the_field(tmp_path, name, change, fi
         np.savez(path, **arrays)
     else:
         path = tamper(tmp_path, change)
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(ConfigError) as info:
         MRAN.load(path)
     message = str(info.value)
-    assert path in message and field in message
+    assert message.startswith(path + ": ") and field in message and "\n" not in message
 
 
 @pytest.mark.parametrize("keep", [0.3, 0.7, 0.95, 0.999])
@@ -395,7 +408,7 @@ def test_load_refuses_truncated_files(tmp_path, keep) -> None:
     trained(100).save(path)
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep)])
-    with pytest.raises(ValueError, match="field") as info:
+    with pytest.raises(ConfigError, match=r"\(archive\)|cannot be read") as info:
         MRAN.load(path)
     assert str(path) in str(info.value)
 
@@ -409,7 +422,7 @@ def test_load_refuses_a_damaged_member_naming_it(tmp_path) -> None:
     with zipfile.ZipFile(path, "w") as zf:
         for name, data in members.items():
             zf.writestr(name, data)
-    with pytest.raises(ValueError, match="'P'"):
+    with pytest.raises(ConfigError, match="P: cannot be read"):
         read_npz(path)
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from pointing.run.experiment import rehearsal_index
+from pointing.run.state import ReachSample
 
 
-def _memory(points: list[tuple[float, float]]) -> list[dict]:
-    return [{"hand_px": list(p), "joints": [0.0, 0.0]} for p in points]
+def _memory(points: list[tuple[float, float]]) -> list[ReachSample]:
+    return [ReachSample.of(p, [0.0, 0.0]) for p in points]
 
 
 def test_nearest_k_draws_only_among_the_k_nearest() -> None:

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from hal.config_schema import ConfigError
 from pointing.learner.mran import MRAN
 from pointing.learner.scaling import BoxScaler, RangeScaler
 from pointing.learner.sensorimotor import SensorimotorMap
@@ -165,20 +166,27 @@ def test_sensorimotor_arrays_round_trip_in_memory() -> None:
     np.testing.assert_array_equal(back.predict(targets), smap.predict(targets))
     arrays = smap.to_arrays()
     del arrays["mran.theta"]
-    with pytest.raises(ValueError, match="checkpoint.npz: field 'mran.theta' is missing"):
+    with pytest.raises(ConfigError, match=r"^checkpoint\.npz: mran\.theta: missing$"):
         SensorimotorMap.from_arrays(arrays, "checkpoint.npz")
 
 
 @pytest.mark.parametrize(
     "change,field",
     [
-        (lambda a: a.pop("input_box"), "'input_box' is missing"),
-        (lambda a: a.update(input_box=np.array([0.0, 0.0, 0.0, 1.0])), "'input_box'"),
-        (lambda a: a.update(joint_upper=np.zeros(3)), "'joint_upper' has shape"),
-        (lambda a: a.update(joint_upper=a["joint_lower"] - 1), "'joint_lower' / 'joint_upper'"),
-        (lambda a: a.pop("mran.P"), "'mran.P' is missing"),
-        (lambda a: a.update({"mran.theta": a["mran.theta"][:-1]}), "'mran.theta'"),
-        (lambda a: a.update(extra=np.zeros(1)), "'extra'"),
+        (lambda a: a.pop("input_box"), "input_box: missing"),
+        (lambda a: a.update(input_box=np.array([0.0, 0.0, 0.0, 1.0])), "input_box: needs x_min < x_max"),
+        (lambda a: a.update(input_box=np.zeros(3)), "input_box: has shape (3,), expected (4,)"),
+        (lambda a: a.update(joint_upper=np.zeros(3)), "joint_upper: has shape"),
+        (lambda a: a.update(joint_upper=a["joint_lower"] - 1), "joint_upper: must exceed joint_lower"),
+        (lambda a: a.update(joint_lower=np.zeros(0)), "joint_lower: is empty"),
+        (lambda a: a.update(joint_lower=np.array([[0.0, 1.0]])), "joint_lower: has shape (1, 2), expected a 1-D"),
+        (lambda a: a.update(joint_lower=np.array(["a", "b"])), "joint_lower: has dtype <U1, expected numbers"),
+        (lambda a: a.update({"mran.n_outputs": np.array(3)}), "mran.theta: has 42 entries, not 3 + k * 6"),
+        (lambda a: a.pop("mran.P"), "mran.P: missing"),
+        (lambda a: a.update({"mran.theta": a["mran.theta"][:-1]}), "mran.theta"),
+        (lambda a: a.update(extra=np.zeros(1)), "extra: not part of the format"),
+        (lambda a: a.update({"mran.extra": np.zeros(1)}), "mran.extra: not part of the format"),
+        (lambda a: a.update({"mran": np.zeros(1)}), "mran: not part of the format"),
     ],
 )
 def test_sensorimotor_load_refuses_tampered_files(tmp_path, change, field) -> None:
@@ -187,9 +195,9 @@ def test_sensorimotor_load_refuses_tampered_files(tmp_path, change, field) -> No
     path = tmp_path / "map.npz"
     with open(path, "wb") as fh:
         np.savez(fh, **arrays)
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(ConfigError) as info:
         SensorimotorMap.load(path)
-    assert str(path) in str(info.value) and field in str(info.value)
+    assert str(info.value).startswith(f"{path}: ") and field in str(info.value)
 
 
 def test_sensorimotor_load_refuses_a_truncated_file(tmp_path) -> None:
@@ -202,7 +210,7 @@ def test_sensorimotor_load_refuses_a_truncated_file(tmp_path) -> None:
 
 def test_an_mran_file_is_not_a_sensorimotor_file(tmp_path) -> None:
     MRAN().save(tmp_path / "m.npz")
-    with pytest.raises(ValueError, match="'format'"):
+    with pytest.raises(ConfigError, match=r"format: Input should be 'pointing\.sensorimotor'"):
         SensorimotorMap.load(tmp_path / "m.npz")
 
 

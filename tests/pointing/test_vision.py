@@ -1,4 +1,4 @@
-"""Vision on synthetic frames drawn here: segmentation, hue mapping, tracking, coverable check."""
+"""Vision on synthetic frames drawn here: segmentation, hue mapping, coverable check."""
 
 from __future__ import annotations
 
@@ -16,10 +16,8 @@ from pointing.setup.config import load
 from pointing.perception.vision import (
     DEG_PER_HUE_UNIT,
     Blob,
-    BlobTrack,
     ColourRange,
     Detections,
-    Vision,
     VisionParams,
     capture_radius,
     captured,
@@ -225,8 +223,6 @@ def test_any_circle_inside_the_image_is_found(radius: float, fu: float, fv: floa
 def test_bad_frames_are_refused(image: object, word: str) -> None:
     with pytest.raises(ValueError, match=word):
         detect(image, PARAMS)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=word):
-        Vision(PARAMS).observe(image)  # type: ignore[arg-type]
 
 
 def test_non_contiguous_frames_are_accepted() -> None:
@@ -258,9 +254,8 @@ def test_colour_ranges_are_validated(hue: tuple, saturation: float, value: float
         ({"kernel_px": 4}, "kernel_px"),
         ({"kernel_px": 0}, "kernel_px"),
         ({"min_area_px": 0}, "min_area_px"),
-        ({"gate_px": 0.0}, "gate_px"),
-        ({"measurement_noise_px": float("inf")}, "measurement_noise_px"),
-        ({"coast_frames": -1}, "coast_frames"),
+        ({"cover_threshold_px": 0.0}, "cover_threshold_px"),
+        ({"cover_threshold_px": float("inf")}, "cover_threshold_px"),
         ({"hand": (15.0, 45.0)}, "ColourRange"),
     ],
 )
@@ -274,75 +269,6 @@ def test_vision_params_from_the_default_config() -> None:
     assert built.hand == ColourRange((15.0, 45.0), 0.45, 0.35)
     assert built.object == ColourRange((305.0, 350.0), 0.45, 0.35)
     assert (built.min_area_px, built.kernel_px, built.cover_threshold_px) == (20, 3, 10.0)
-    assert (built.gate_px, built.process_noise_px, built.measurement_noise_px) == (60.0, 4.0, 0.5)
-
-
-# --- tracking --------------------------------------------------------------------------------
-
-
-def test_kalman_gate_restarts_the_track_on_a_jump() -> None:
-    track = BlobTrack(gate_px=20.0, process_noise_px=1.0, measurement_noise_px=0.5)
-    assert track.update((100.0, 100.0)).started
-    for k in range(1, 6):
-        est = track.update((100.0 + k, 100.0))
-        assert not est.started and est.measured
-    jumped = track.update((300.0, 50.0))
-    assert jumped.started and jumped.position == (300.0, 50.0) and jumped.velocity == (0.0, 0.0)
-    near = track.update((300.5, 50.0))
-    assert not near.started
-
-
-def test_kalman_smooths_small_noise() -> None:
-    rng = np.random.default_rng(3)
-    truth = np.array([250.0, 180.0])
-    measurements = truth + rng.normal(0.0, 1.0, (300, 2))
-
-    def rms(points: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(np.sum((points[50:] - truth) ** 2, axis=1))))
-
-    def filtered(process_noise: float, measurement_noise: float) -> np.ndarray:
-        track = BlobTrack(60.0, process_noise_px=process_noise, measurement_noise_px=measurement_noise)
-        return np.array([track.update(tuple(z)).position for z in measurements])
-
-    # The defaults trust the detector (0.5 px) and allow brisk motion, so they smooth mildly;
-    # a filter told the truth about a still blob's noise at least halves the error.
-    assert rms(filtered(4.0, 0.5)) < rms(measurements)
-    assert rms(filtered(0.05, 1.0)) < 0.5 * rms(measurements)
-
-
-def test_kalman_follows_constant_velocity() -> None:
-    track = BlobTrack(gate_px=20.0, process_noise_px=0.5, measurement_noise_px=0.5)
-    for k in range(30):
-        est = track.update((10.0 + 3.0 * k, 40.0 - 2.0 * k))
-    assert est.velocity == pytest.approx((3.0, -2.0), abs=0.05)
-    assert est.position == pytest.approx((10.0 + 87.0, 40.0 - 58.0), abs=0.1)
-
-
-def test_missing_measurements_coast_then_drop() -> None:
-    track = BlobTrack(gate_px=20.0, process_noise_px=0.5, measurement_noise_px=0.5, coast_frames=3)
-    for k in range(20):
-        track.update((10.0 + 2.0 * k, 50.0))
-    coasting = [track.update(None) for _ in range(3)]
-    assert all(e is not None and not e.measured for e in coasting)
-    assert [e.missing_frames for e in coasting] == [1, 2, 3]
-    assert coasting[-1].position[0] == pytest.approx(48.0 + 6.0, abs=0.2)  # kept moving
-    assert track.update(None) is None and not track.active
-    assert track.update((5.0, 5.0)).started
-
-
-def test_vision_observe_and_reset() -> None:
-    vision = Vision(PARAMS)
-    first = vision.observe(disc(disc(blank(), (100, 100), 12, ORANGE), (400, 300), 9, PINK))
-    assert first.hand.started and first.object.started
-    second = vision.observe(disc(disc(blank(), (102, 101), 12, ORANGE), (400, 300), 9, PINK))
-    assert not second.hand.started and second.hand.measured
-    assert error(second.detections.hand, (102, 101)) < 0.5
-    assert math.dist(second.hand_px, (102, 101)) < 1.0
-    gone = vision.observe(disc(blank(), (104, 102), 12, ORANGE))
-    assert gone.detections.object is None
-    assert gone.object is not None and not gone.object.measured  # coasting
-    vision.reset()
-    assert vision.observe(blank()).hand is None
 
 
 # --- coverable check -------------------------------------------------------------------------
