@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, confi
 from pointing.run.evaluation import evaluate
 from pointing.run.experiment import Experiment, Learner
 from pointing.run.directory import RunDirectory
-from pointing.run.runner import Runner, default_out
+from pointing.run.runner import Runner, Stopped, default_out
 from pointing.learner.sensorimotor import SensorimotorMap
 
 console = Console(stderr=True)
@@ -76,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         if args.calibration is not None:
             use = load_use(args.calibration, args.accept_calibration)
             config = apply(config, use.calibration, str(args.calibration))
+        if args.out is not None:
+            RunDirectory.check_new(args.out)
         directory = RunDirectory(args.out or default_out(config))
     with _progress() as progress:
         task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0,
@@ -87,7 +90,12 @@ def run(args: argparse.Namespace) -> int:
                             neurons=experiment.learner.sensorimotor.n_units, G=experiment.learner.habituation.G)
 
         runner = Runner(config, directory, calibration=use, on_tick=on_tick, evaluate=_evaluator(progress))
-        outcome = runner.resume() if args.resume is not None else runner.start()
+        try:
+            outcome = runner.resume() if args.resume is not None else runner.start()
+        except Stopped as stopped:
+            progress.stop()
+            print(f"pointing: {stopped}", file=sys.stderr)
+            return stopped.exit_code
     if outcome.already_finished:
         console.print(f"{directory.path}: this run already finished; nothing to resume "
                       f"(metrics in {directory.file(RunDirectory.METRICS)})")

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +24,49 @@ class RunDirectory:
     CHECKPOINT = "checkpoint.npz"
     CALIBRATION = "calibration.toml"
     FIGURES = "figures"
+    LOCK = ".lock"
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self._events = None
+        self._events: Any = None
+        self._lock: int | None = None
+
+    @staticmethod
+    def check_new(path: Path, flag: str = "--out") -> None:
+        """Refuse, before anything starts, a place a new run cannot be written to."""
+        text = str(path)
+        if not text.strip() or Path(path) in (Path("."), Path("/")):
+            raise ConfigError(flag, repr(text), "must name a directory for the run (not empty, not . or /)")
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise ConfigError(flag, text, "is a file; a run directory is needed")
+        existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
+        if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+            raise ConfigError(flag, text, f"cannot be written: {existing} is not a writable directory")
+
+    # --- one writer per run ------------------------------------------------------------------
+    def acquire(self, flag: str) -> None:
+        """Hold an OS advisory lock on the run for the life of this process: a second writer
+        (a second `run --resume` of the same directory) is refused, naming the holder. The
+        lock goes with the process, so a killed run leaves nothing to clean up."""
+        path = self.file(self.LOCK)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise ConfigError(str(self.path), flag, f"is being written by {holder}; "
+                              "wait for it to end, or stop it first") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()} since "
+                      f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+        self._lock = fd
+
+    def release(self) -> None:
+        if self._lock is not None:
+            os.close(self._lock)  # closing the descriptor drops the lock
+            self._lock = None
 
     def file(self, name: str) -> Path:
         return self.path / name
@@ -40,10 +82,12 @@ class RunDirectory:
     def create(self, config: Config, calibration: Path | None = None) -> None:
         """A new run: refuse to write into a directory that already holds one. A copy of the
         calibration file goes beside the config, so a resume uses the very same one."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.acquire("--out")
         if self.file(self.CONFIG).exists() or self.checkpoint.exists():
+            self.release()
             raise ConfigError(str(self.path), "--out",
                               "already holds a run; pick another --out, or continue it with --resume")
-        self.path.mkdir(parents=True, exist_ok=True)
         header = "# The resolved configuration of this run, as it was used.\n"
         atomic_write_text(self.file(self.CONFIG), header + tomli_w.dumps(as_dict(config)))
         if calibration is not None:
@@ -62,13 +106,22 @@ class RunDirectory:
         return path if path.is_file() else None
 
     def finished_metrics(self) -> dict[str, Any] | None:
+        """The run's metrics.json once it finished; None while there is none. A file that is
+        there but not metrics (binary, not an object, NaN) is refused, naming it."""
         path = self.file(self.METRICS)
         if not path.is_file():
             return None
+        source = str(path)
+        if path.stat().st_size > 64 << 20:
+            raise ConfigError(source, "", "is far larger than any metrics.json; not a run's metrics")
         try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError:
-            return None
+            data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError, ValueError) as exc:
+            raise ConfigError(source, "", f"is not a run's metrics (not JSON text: {type(exc).__name__})") from None
+        if not isinstance(data, dict) or not isinstance(data.get("finished", True), bool):
+            raise ConfigError(source, "", f"is not a run's metrics (a JSON {type(data).__name__}, "
+                                          "expected an object)")
+        return data
 
     def write_metrics(self, metrics: dict[str, Any]) -> None:
         atomic_write_json(self.file(self.METRICS), metrics)
@@ -95,3 +148,8 @@ class RunDirectory:
         if self._events is not None:
             self._events.close()
             self._events = None
+        self.release()
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows")

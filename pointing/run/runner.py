@@ -7,8 +7,10 @@ checkpoint continues exactly as the uninterrupted run does.
 
 from __future__ import annotations
 
+import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +34,34 @@ from pointing.perception.vision import Segmenter
 from pointing.setup.build_vision import vision_params
 from pointing.setup.calibrated import CalibrationUse
 from pointing.setup.camera_model import eye_px, workspace_box_px
+
+
+class Stopped(Exception):
+    """SIGINT or SIGTERM arrived; the arm holds and a checkpoint was written at the tick boundary."""
+
+    def __init__(self, signum: int, tick: int, directory: Path) -> None:
+        self.signum, self.tick, self.directory = signum, tick, directory
+        name = signal.Signals(signum).name
+        super().__init__(f"stopped by {name} at tick {tick}; the arm holds where it was and a checkpoint "
+                         f"is written; continue with: pointing run --resume {directory}")
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum  # 130 for SIGINT, 143 for SIGTERM, as shells report them
+
+
+@contextmanager
+def _signals_noted() -> Iterator[list[int]]:
+    """SIGINT and SIGTERM only note themselves while the loop runs; the loop stops at the next
+    tick boundary, where the state is whole, instead of wherever the signal fell."""
+    noted: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _frame: noted.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield noted
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 @dataclass
@@ -85,10 +115,16 @@ class Runner:
         return self._run(learner, RunState(), learner_rng(self.config.seed), world_snapshot=None, robot=robot)
 
     def resume(self) -> RunOutcome:
-        done = self.directory.finished_metrics()
-        if done is not None and done.get("finished"):
-            return RunOutcome(self.directory, done, already_finished=True)
-        loaded = ckpt.read(self.directory.checkpoint, self.hash)
+        self.directory.acquire("--resume")
+        try:
+            done = self.directory.finished_metrics()
+            if done is not None and done.get("finished"):
+                self.directory.release()
+                return RunOutcome(self.directory, done, already_finished=True)
+            loaded = ckpt.read(self.directory.checkpoint, self.hash)
+        except BaseException:
+            self.directory.release()
+            raise
         learner, state, rng = self._restore(loaded)
         self.wall_before = loaded.document.wall_time_s
         self.directory.open_events(truncate_to=loaded.document.events_offset)
@@ -115,16 +151,22 @@ class Runner:
                                     log=lambda kind, data: self._event(state, kind, data))
             if state.tick == 0:
                 self._checkpoint(robot, experiment, started)
-            while not experiment.done:
-                try:
-                    due = experiment.tick()
-                except HalError as exc:
-                    self._fault(robot, experiment, started, exc)
-                    raise
-                if self.on_tick is not None:
-                    self.on_tick(experiment)
-                if due:
-                    self._checkpoint(robot, experiment, started)
+            with _signals_noted() as signals:
+                while not experiment.done:
+                    if signals:
+                        self._stop(robot, experiment, started, signals[0])
+                    try:
+                        due = experiment.tick()
+                    except HalError as exc:
+                        self._fault(robot, experiment, started, exc)
+                        raise
+                    if self.on_tick is not None:
+                        self.on_tick(experiment)
+                    if due:
+                        self._checkpoint(robot, experiment, started)
+        except BaseException:
+            self.directory.close()
+            raise
         finally:
             robot.close()
         evaluation = self.evaluate(self.config, learner) if self.evaluate is not None else None
@@ -152,6 +194,14 @@ class Runner:
             pass
         self._event(experiment.state, "fault", {"device": exc.device, "message": exc.message})
         self._write_checkpoint(robot, experiment, started, snapshot=None)
+
+    def _stop(self, robot: Robot, experiment: Experiment, started: float, signum: int) -> None:
+        """Hold the arm where it is, checkpoint as at any tick boundary, and end the run."""
+        stopped = Stopped(signum, experiment.state.tick, self.directory.path)
+        self._event(experiment.state, "stopped", {"signal": signal.Signals(signum).name})
+        self._checkpoint(robot, experiment, started)
+        robot.arm.deactivate()
+        raise stopped
 
     def _checkpoint(self, robot: Robot, experiment: Experiment, started: float) -> None:
         robot.arm.deactivate()

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 SHORT_RUN = """\
@@ -32,6 +33,18 @@ def pointing(*args: str, env: dict[str, str] | None = None, timeout: float = 600
 def start(*args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "pointing.cli", *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_stage(run_dir: Path, stage: str, proc: subprocess.Popen, limit: float = 300.0) -> None:
+    """Until the run's event log shows it entered `stage` (the log is flushed at checkpoints)."""
+    deadline = time.monotonic() + limit
+    events = run_dir / "events.jsonl"
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read()
+        if events.exists() and f'"to": "{stage}"' in events.read_text():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"stage {stage} never reached")
 
 
 def metrics(run_dir: Path) -> dict:

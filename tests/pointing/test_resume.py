@@ -8,20 +8,9 @@ import time
 import numpy as np
 import pytest
 
-from tests.pointing.run_helpers import comparable, metrics, pointing, short_config, start
+from tests.pointing.run_helpers import comparable, metrics, pointing, short_config, start, wait_for_stage
 
 pytestmark = pytest.mark.slow
-
-
-def _wait_for_stage(run_dir, stage: str, proc, limit: float = 300.0) -> None:
-    deadline = time.monotonic() + limit
-    events = run_dir / "events.jsonl"
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read()
-        if events.exists() and f'"to": "{stage}"' in events.read_text():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"stage {stage} never reached")
 
 
 def test_killed_and_resumed_run_ends_like_the_uninterrupted_one(tmp_path):
@@ -31,7 +20,7 @@ def test_killed_and_resumed_run_ends_like_the_uninterrupted_one(tmp_path):
 
     killed = tmp_path / "killed"
     proc = start("run", "--config", str(config), "--out", str(killed))
-    _wait_for_stage(killed, "c_attempt", proc)
+    wait_for_stage(killed, "c_attempt", proc)
     time.sleep(0.3)
     proc.kill()  # SIGKILL: no cleanup, no last checkpoint
     proc.wait(timeout=30)
@@ -47,7 +36,7 @@ def _killed_in_stage_b(tmp_path):
     config = short_config(tmp_path)
     run_dir = tmp_path / "run"
     proc = start("run", "--config", str(config), "--out", str(run_dir))
-    _wait_for_stage(run_dir, "b_reach_in_range", proc)
+    wait_for_stage(run_dir, "b_reach_in_range", proc)
     proc.kill()
     proc.wait(timeout=30)
     return run_dir

@@ -1,0 +1,83 @@
+"""Ctrl-C and SIGTERM end a run cleanly and resumably; one run has one writer; --out is checked."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+
+from tests.pointing.run_helpers import metrics, pointing, short_config, start, wait_for_stage
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("straight")
+    config = short_config(directory)
+    done = pointing("run", "--config", str(config), "--out", str(directory / "run"))
+    assert done.returncode == 0, done.stderr
+    return config, metrics(directory / "run")
+
+
+@pytest.mark.parametrize(("signum", "code", "stage"), [(signal.SIGINT, 130, "c_attempt"),
+                                                         (signal.SIGTERM, 143, "c_attempt")])
+def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
+        tmp_path, straight, signum, code, stage):
+    config, expected = straight
+    run = tmp_path / "run"
+    proc = start("run", "--config", str(config), "--out", str(run))
+    wait_for_stage(run, stage, proc)
+    time.sleep(0.2)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"pointing: stopped by {signal.Signals(signum).name} at tick ")
+    assert f"pointing run --resume {run}" in lines[0]
+    assert "Traceback" not in err and not (run / "metrics.json").exists()
+    resumed = pointing("run", "--resume", str(run))
+    assert resumed.returncode == 0, resumed.stderr
+    m = metrics(run)
+    assert m["finished"] and m["pointing"]["episodes"] == expected["pointing"]["episodes"]
+
+
+def test_a_second_writer_of_a_run_is_refused_naming_the_holder(tmp_path, straight):
+    config, _ = straight
+    run = tmp_path / "run"
+    proc = start("run", "--config", str(config), "--episodes", "20", "--out", str(run))
+    try:
+        wait_for_stage(run, "b_reach_in_range", proc)
+        before = (run / "config.toml").read_bytes()
+        second = pointing("run", "--resume", str(run))
+        assert second.returncode == 2
+        assert second.stderr.strip() == (f"pointing: error: {run}: --resume: is being written by pid {proc.pid} "
+                                         f"on {os.uname().nodename} since " + second.stderr.split(" since ")[1].strip())
+        same_out = pointing("run", "--config", str(config), "--episodes", "20", "--out", str(run))
+        assert same_out.returncode == 2 and f"pid {proc.pid}" in same_out.stderr
+        assert (run / "config.toml").read_bytes() == before
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    # the lock went with the process: the run can be continued now
+    assert pointing("run", "--resume", str(run)).returncode == 0
+
+
+@pytest.mark.parametrize("kind", ["empty", "a file", "read-only"])
+def test_an_unusable_out_is_refused_before_anything_starts(tmp_path, kind):
+    if kind == "empty":
+        out, word = "", "must name a directory"
+    elif kind == "a file":
+        (tmp_path / "f").write_text("x")
+        out, word = str(tmp_path / "f"), "is a file"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root may write into a read-only directory")
+        (tmp_path / "ro").mkdir(mode=0o500)
+        out, word = str(tmp_path / "ro" / "run"), "cannot be written"
+    before = sorted(p.name for p in tmp_path.iterdir())
+    done = pointing("run", "--out", out)
+    assert done.returncode == 2 and word in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
