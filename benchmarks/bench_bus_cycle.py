@@ -110,7 +110,6 @@ def can_frame_bits(dlc: int, worst_case_stuffing: bool) -> int:
 
 def can_wire() -> tuple[Wire, ...]:
     """The static model: 6 TPDOs in and 2 RPDOs out per cycle."""
-    n = sum(frames for _, frames, _ in CAN_FRAMES)
     out = []
     for worst, what in ((False, "no stuffing"), (True, "worst-case stuffing")):
         bits = sum(frames * can_frame_bits(dlc, worst) for _, frames, dlc in CAN_FRAMES)

@@ -58,15 +58,15 @@ from sklearn.neural_network import MLPRegressor
 from hal.demonstrator import Placement
 from hal.geometry import inverse
 from hal.registry import Robot
-from pointing.setup.config import Config, load
+from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.percept import Eyes
+from pointing.perception.vision import Segmenter, check_cover
+from pointing.run.directory import RunDirectory
 from pointing.run.evaluation import _summary
 from pointing.run.experiment import Experiment
-from pointing.perception.percept import Eyes
-from pointing.run.directory import RunDirectory
 from pointing.run.runner import Runner, open_backend, start_devices
-from pointing.learner.sensorimotor import SensorimotorMap
-from pointing.perception.vision import Segmenter, check_cover
 from pointing.setup.build_vision import vision_params
+from pointing.setup.config import Config, load
 
 Predict = Callable[[np.ndarray], np.ndarray]  # target px (2,) -> joints rad (2,)
 

@@ -44,12 +44,12 @@ from rich.table import Table
 import pointing.run.runner
 import sim_backend.world
 from hal.safety import SafeArm
-from pointing.setup.config import load
-from pointing.run.experiment import Experiment
-from pointing.run.directory import RunDirectory
-from pointing.run.runner import Runner
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.perception.vision import Segmenter
+from pointing.run.directory import RunDirectory
+from pointing.run.experiment import Experiment
+from pointing.run.runner import Runner
+from pointing.setup.config import load
 
 
 @dataclass

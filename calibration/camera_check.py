@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from hal.files import atomic_write_png
 from calibration.context import Context
 from calibration.schema import CameraCal
+from hal.files import atomic_write_png
 
 
 def run(ctx: Context) -> dict[str, CameraCal]:

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.demonstrator import Placement
-from hal.geometry import forward
 from calibration.context import Context
 from calibration.schema import Calibration
 from calibration.workspace import apply
+from hal.demonstrator import Placement
+from hal.geometry import forward
 
 WORKSPACE_DRIFT_PX = 5.0
 
@@ -43,7 +43,8 @@ def check(ctx: Context, calibration: Calibration) -> list[Finding]:
 def _devices(ctx: Context, cal: Calibration) -> list[Finding]:
     now = ctx.robot.identity()
     keys = sorted(set(now) | set(cal.devices))
-    return [Finding(f"device {k}", cal.devices.get(k, "-"), now.get(k, "-"), cal.devices.get(k) == now.get(k)) for k in keys]
+    return [Finding(f"device {k}", cal.devices.get(k, "-"), now.get(k, "-"), cal.devices.get(k) == now.get(k))
+            for k in keys]
 
 
 def _hues(ctx: Context, cal: Calibration) -> list[Finding]:
@@ -88,7 +89,8 @@ def _workspace(ctx: Context, cal: Calibration) -> list[Finding]:
         errors.append(float(np.hypot(*(predicted - np.asarray(region.centre)))))
     worst = max(errors)
     return [Finding("workspace fit", f"residual {cal.workspace.residual_px:.2f} px",
-                    f"worst of 4 poses {worst:.2f} px", worst <= max(WORKSPACE_DRIFT_PX, 3 * cal.workspace.residual_px))]
+                    f"worst of 4 poses {worst:.2f} px",
+                    worst <= max(WORKSPACE_DRIFT_PX, 3 * cal.workspace.residual_px))]
 
 
 def _rest(ctx: Context, cal: Calibration) -> list[Finding]:

@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from segmentation.colour import ColourRange, find_regions
+from calibration.schema import Calibration, ColourCal
+from calibration.ui import Answers
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot
 from hal.types import Frame
-from calibration.schema import Calibration, ColourCal
-from calibration.ui import Answers
+from segmentation.colour import ColourRange, find_regions
 
 
 @dataclass(frozen=True)

@@ -213,8 +213,9 @@ def candidate_regions(
 
     Saturated means coloured against the scene: at least `chroma_min` (CIELAB a*b* units,
     8-bit scale) away from the frame's median colour, so a colour cast that tints the whole
-    table does not make it a candidate, nor join the balls to it. Compact: area at least `min_compactness` of the region's smallest enclosing circle (a disc
-    is about 1, a line or a ring much less); a region larger than `max_area_fraction` of the
+    table does not make it a candidate, nor join the balls to it. Compact: area at least
+    `min_compactness` of the region's smallest enclosing circle (a disc is about 1, a line or
+    a ring much less); a region larger than `max_area_fraction` of the
     frame is a cast on the table, not a ball. Two balls that touch make one region here; put
     each ball in view apart from the other.
     """

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.demonstrator import Placement
-from hal.files import atomic_write_png
 from calibration import hue, preview
 from calibration.context import Context
 from calibration.schema import ColourCal
+from hal.demonstrator import Placement
+from hal.files import atomic_write_png
 
 SAME_PLACE_PX = 8.0
 SAME_HUE_DEG = 20.0
@@ -93,7 +93,8 @@ def run(ctx: Context) -> dict[str, ColourCal]:
     if hand_no == object_no:
         raise ValueError("hue: the fingertip and the object must be two different regions")
     by_number = {str(r.number): r for r in candidates}
-    hand_p, object_p = hue.propose_pair(both, by_number[hand_no], by_number[object_no], min_area_px=area, kernel_px=kernel)
+    hand_p, object_p = hue.propose_pair(both, by_number[hand_no], by_number[object_no],
+                                        min_area_px=area, kernel_px=kernel)
     while True:
         overlap = hue.overlap(hand_p, object_p)
         mask_png = ctx.previews / "mask-preview.png"
@@ -109,7 +110,8 @@ def run(ctx: Context) -> dict[str, ColourCal]:
         if usable and ctx.answers.confirm("Accept these ranges?", default=True):
             break
         if ctx.answers.automatic:
-            raise ValueError("hue: " + "; ".join(m for m in (hand_p.check.message, object_p.check.message, overlap.message)))
+            messages = (hand_p.check.message, object_p.check.message, overlap.message)
+            raise ValueError("hue: " + "; ".join(m for m in messages))
         which = ctx.answers.choose("Adjust which range?", ["fingertip", "object", "both"], "both")
         if which in ("fingertip", "both"):
             hand_p = _adjusted(ctx, both, hand_p)

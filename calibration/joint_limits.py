@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from hal.errors import HalError, MoveTimeoutError
 from calibration.context import Context
 from calibration.schema import JointLimitsCal
+from hal.errors import HalError, MoveTimeoutError
 
 SWEEP_STEP_DEG = 2.0
 STEP_TIMEOUT_S = 3.0
@@ -56,7 +56,7 @@ def refuse_outside(limits: JointLimitsCal, hardware: tuple[tuple[float, float], 
                              f"[{hlo:g}, {hhi:g}] deg")
 
 
-def _inside(pose: tuple[float, float], limits) -> tuple[float, float]:  # noqa: ANN001 - (lo, hi) per joint
+def _inside(pose: tuple[float, float], limits) -> tuple[float, float]:
     return tuple(float(np.clip(v, lo, hi)) for v, (lo, hi) in zip(pose, limits))  # type: ignore[return-value]
 
 
@@ -122,5 +122,6 @@ def _by_hand(ctx: Context, joint: int, end_deg: float) -> float:
             raise
     lo, hi = ctx.hardware_limits_deg()[joint]
     if not lo <= value <= hi:
-        raise ValueError(f"limits.{name}_deg: {value:.2f} deg lies outside what {arm.device_name} allows [{lo:g}, {hi:g}] deg")
+        raise ValueError(f"limits.{name}_deg: {value:.2f} deg lies outside what {arm.device_name} "
+                         f"allows [{lo:g}, {hi:g}] deg")
     return value

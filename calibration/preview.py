@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calibration.hue import Region, RangeCheck, check, describe_range
-from segmentation.colour import ColourRange, check_image
+from calibration.hue import RangeCheck, Region, check, describe_range
 from hal.files import atomic_write_png
+from segmentation.colour import ColourRange, check_image
 
 TINTS = {"hand": (255, 128, 0), "object": (0, 200, 0)}  # BGR
 BAD, TEXT, CANDIDATE = (0, 0, 255), (255, 255, 255), (0, 255, 255)

@@ -67,9 +67,10 @@ def calibrate(ctx: Context, steps: Sequence[str] = STEP_NAMES) -> Calibration:
     chosen = [step for step in STEPS if step.name in steps]
     for number, step in enumerate(chosen, 1):
         answers.say(f"\n[bold cyan]Step {number} of {len(chosen)}: {step.title}[/bold cyan]")
-        if len(chosen) > 1 and not answers.automatic:
-            if answers.choose("Run it, or skip it (keeps what the previous file has)?", ["run", "skip"], "run") == "skip":
-                continue
+        asked = len(chosen) > 1 and not answers.automatic
+        if asked and answers.choose("Run it, or skip it (keeps what the previous file has)?",
+                                    ["run", "skip"], "run") == "skip":
+            continue
         _run_step(ctx, step)
     return merged(ctx)
 
@@ -83,7 +84,8 @@ def _run_step(ctx: Context, step: Step) -> None:
             ctx.answers.say(f"[red]{step.name}: {exc}[/red]")
             if ctx.answers.automatic:
                 raise StepFailed(f"step {step.name}: {exc}") from None
-            choice = ctx.answers.choose("Retry the step, skip it, or stop without writing?", ["retry", "skip", "stop"], "retry")
+            choice = ctx.answers.choose("Retry the step, skip it, or stop without writing?",
+                                        ["retry", "skip", "stop"], "retry")
             if choice == "skip":
                 return
             if choice == "stop":
@@ -93,7 +95,8 @@ def _run_step(ctx: Context, step: Step) -> None:
 def merged(ctx: Context) -> Calibration:
     sections: dict[str, Any] = {}
     if ctx.previous is not None:
-        sections = {name: getattr(ctx.previous, name) for name in _all_sections() if getattr(ctx.previous, name) is not None}
+        sections = {name: getattr(ctx.previous, name) for name in _all_sections()
+                    if getattr(ctx.previous, name) is not None}
     sections.update(ctx.draft)
     if not sections:
         raise Stopped("every step was skipped; there is nothing to write")

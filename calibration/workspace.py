@@ -15,9 +15,9 @@ import math
 import cv2
 import numpy as np
 
-from hal.geometry import forward
 from calibration.context import Context
 from calibration.schema import ScaleCal, WorkspaceCal
+from hal.geometry import forward
 
 SWEEP_GRID = 5
 BOX_GRID = 61

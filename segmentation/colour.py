@@ -136,7 +136,7 @@ def hue_lut(colour: ColourRange) -> np.ndarray:
 def unit_min(fraction: float) -> int:
     """Smallest 8-bit level L with L/255 >= fraction; the epsilon keeps a fraction that is
     meant as exactly L/255 but was rounded up in its last bit at level L, not L + 1."""
-    return int(math.ceil(fraction * 255.0 - 1e-9))
+    return math.ceil(fraction * 255.0 - 1e-9)
 
 
 class ColourMask:

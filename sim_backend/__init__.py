@@ -17,7 +17,7 @@ def _import_pybullet_quietly() -> None:
     try:
         saved = _os.dup(2)
     except OSError:
-        import pybullet  # noqa: F401
+        import pybullet
         return
     try:
         with open(_os.devnull, "w") as devnull:

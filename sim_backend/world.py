@@ -17,8 +17,8 @@ from hal.registry import RobotSpec
 from sim_backend import scene_colours
 from sim_backend.arm_body import ArmBody
 from sim_backend.options import Options
-from sim_backend.view import CameraView
 from sim_backend.targets import out_of_reach_points, reachable_points
+from sim_backend.view import CameraView
 
 GRAVITY = -9.81
 TABLE_THICKNESS = 0.02

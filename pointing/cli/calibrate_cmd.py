@@ -12,29 +12,30 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from hal.config_schema import ConfigError
-from hal.registry import BACKENDS, Robot
 from calibration import calfile
 from calibration.check import check
 from calibration.context import Context
 from calibration.schema import Calibration
 from calibration.ui import Answers, AutoAnswers, TerminalAnswers
 from calibration.wizard import STEP_NAMES, StepFailed, Stopped, calibrate, parse_steps
+from hal.config_schema import ConfigError
+from hal.registry import BACKENDS, Robot
+from pointing.run.runner import open_backend, start_devices
 from pointing.setup.calibrated import defaults
 from pointing.setup.config import Config, load
-from pointing.run.runner import open_backend, start_devices
 
 console = Console()
 
 
-def add_parser(sub: argparse._SubParsersAction, add_common) -> None:  # noqa: ANN001 - the CLI's helper
+def add_parser(sub: argparse._SubParsersAction, add_common) -> None:
     p = sub.add_parser("calibrate", help="the calibration wizard (hue ranges, limits, workspace, rest, eye)")
     add_common(p)
-    p.add_argument("--out", type=Path, default=Path("calibration.toml"), help="the file to write (default: calibration.toml)")
+    p.add_argument("--out", type=Path, default=Path("calibration.toml"), help="the file to write")
     p.add_argument("--auto", action="store_true", help="no questions: the backend answers itself (sim, *-emu)")
     p.add_argument("--steps", help=f"run only these steps, comma-separated: {','.join(STEP_NAMES)}")
     p.add_argument("--check", type=Path, metavar="FILE", help="validate FILE and re-test it against the setup")
-    p.add_argument("--rehash", action="store_true", help="with --check: accept a hand-edited FILE that passes, and seal it")
+    p.add_argument("--rehash", action="store_true",
+                   help="with --check: accept a hand-edited FILE that passes, and seal it")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -65,7 +66,8 @@ def main(args: argparse.Namespace) -> int:
     finally:
         robot.close()
     kept = calfile.write(args.out, calibration)
-    console.print(f"wrote {args.out} (sha256 {calfile.content_hash(calibration)[:12]}…)" + (f"; the previous file is now {kept}" if kept else ""))
+    kept_note = f"; the previous file is now {kept}" if kept else ""
+    console.print(f"wrote {args.out} (sha256 {calfile.content_hash(calibration)[:12]}…){kept_note}")
     console.print(f"use it: pointing run --backend {config.backend} --calibration {args.out}")
     return 0
 

@@ -16,10 +16,10 @@ import numpy as np
 from hal.config_schema import ConfigError
 from hal.demonstrator import Placement
 from hal.files import atomic_write_png
-from pointing.setup.config import load
-from pointing.run.runner import open_backend, start_devices
 from pointing.perception.vision import Detections, Segmenter
+from pointing.run.runner import open_backend, start_devices
 from pointing.setup.build_vision import vision_params
+from pointing.setup.config import load
 
 HAND_BGR = (0, 140, 255)
 OBJECT_BGR = (180, 60, 255)

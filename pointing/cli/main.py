@@ -65,7 +65,8 @@ def _parser() -> argparse.ArgumentParser:
 
     look = sub.add_parser("look", help="take one frame, run the vision, save it with a mask overlay")
     _add_common(look)
-    look.add_argument("--pose", nargs=2, type=finite_float, metavar=("J1_DEG", "J2_DEG"), help="move the arm here first")
+    look.add_argument("--pose", nargs=2, type=finite_float, metavar=("J1_DEG", "J2_DEG"),
+                      help="move the arm here first")
     look.add_argument("--object", nargs=2, type=finite_float, metavar=("X_M", "Y_M"),
                       help="place the object here first (table metres; simulated backends)")
     look.add_argument("--out", type=Path, default=Path("look"), help="directory for the PNGs")

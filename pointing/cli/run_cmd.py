@@ -13,16 +13,16 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from hal.config_schema import ConfigError
+from pointing.cli.flags import int_of
+from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.run import checkpoint as ckpt
 from pointing.run import figures, paper_check
-from pointing.setup.calibrated import apply, load_use
-from pointing.cli.flags import int_of
-from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, config_hash, load, with_values
+from pointing.run.directory import RunDirectory
 from pointing.run.evaluation import evaluate
 from pointing.run.experiment import Experiment, Learner
-from pointing.run.directory import RunDirectory
 from pointing.run.runner import Runner, Stopped, default_out
-from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.setup.calibrated import apply, load_use
+from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, config_hash, load, with_values
 
 console = Console(stderr=True)
 
@@ -137,7 +137,8 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
     e = m.get("evaluation")
     if e:
         rows += [
-            ("eval: reach error mean / p95 px", f"{e['reach_error_px']['mean']} / {e['reach_error_px']['p95']}", "≤ 5 mean"),
+            ("eval: reach error mean / p95 px", f"{e['reach_error_px']['mean']} / {e['reach_error_px']['p95']}",
+             "≤ 5 mean"),
             ("eval: reach covered", e["reach_success_rate"], "≥ 0.95"),
             ("eval: pointing success", e["pointing_success_rate"], "≥ 0.90"),
             ("eval: pointing angle error mean deg", e["pointing_angle_error_deg"]["mean"], ""),

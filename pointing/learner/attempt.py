@@ -112,7 +112,7 @@ class AttemptPolicy:
     def sector_of(self, offset_px: np.ndarray) -> int:
         dx, dy = (float(v) for v in np.asarray(offset_px, dtype=float).reshape(2))
         width = 2.0 * math.pi / self.sectors
-        return int(math.floor((math.atan2(dy, dx) + width / 2.0) / width)) % self.sectors
+        return math.floor((math.atan2(dy, dx) + width / 2.0) / width) % self.sectors
 
     def ring_of(self, distance_px: float) -> int:
         # Only the inner edges separate rings; the last edge names the outer one's nominal end.

@@ -43,7 +43,7 @@ class HabituationState(Document):
             raise FieldProblem("history", f"holds values outside [0, {g0}]")
         if self.t is not None and self.t != len(self.history) - 1:
             raise FieldProblem("t", f"is {self.t} but history holds {len(self.history) - 1} stimuli")
-        if self.G is not None and self.G != self.history[-1]:
+        if self.G is not None and self.history[-1] != self.G:
             raise FieldProblem("G", "differs from the last entry of history")
         return self
 
@@ -59,7 +59,7 @@ class Habituation:
         self._history: list[float] = [self.g0]
 
     @property
-    def G(self) -> float:  # noqa: N802 - the paper's symbol
+    def G(self) -> float:
         return self._history[-1]
 
     @property
@@ -72,7 +72,7 @@ class Habituation:
         """G(0), G(1), ..., G(t)."""
         return tuple(self._history)
 
-    def step(self, S: float) -> float:  # noqa: N803 - the paper's symbol
+    def step(self, S: float) -> float:
         """Apply one stimulus S (1 familiar, 0 novel) and return the new G."""
         s = float(S)
         if not math.isfinite(s):

@@ -19,8 +19,8 @@ from pydantic import model_validator
 
 from pointing.learner.mran import MRAN, FitResult, MranFile
 from pointing.learner.npz import nested, read_npz, write_npz
-from pointing.learner.schema import AS_INT, AS_TEXT, FieldProblem, Header, Vector, validate
 from pointing.learner.scaling import BoxScaler, RangeScaler
+from pointing.learner.schema import AS_INT, AS_TEXT, FieldProblem, Header, Vector, validate
 
 FORMAT = "pointing.sensorimotor"
 FORMAT_VERSION = 1

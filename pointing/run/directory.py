@@ -132,7 +132,7 @@ class RunDirectory:
         if truncate_to is not None:
             with open(path, "r+b") as handle:
                 handle.truncate(truncate_to)
-        self._events = open(path, "ab")
+        self._events = open(path, "ab")  # noqa: SIM115 - held open for the run, closed in close()
 
     def event(self, record: dict[str, Any]) -> None:
         assert self._events is not None

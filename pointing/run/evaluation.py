@@ -15,12 +15,12 @@ import numpy as np
 
 from hal.config_schema import ConfigError
 from hal.demonstrator import Placement
-from pointing.setup.config import Config, robot_spec
-from pointing.perception.percept import Eyes
-from pointing.run.runner import open_backend, start_devices
 from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.percept import Eyes
 from pointing.perception.vision import Segmenter, check_cover
+from pointing.run.runner import open_backend, start_devices
 from pointing.setup.build_vision import vision_params
+from pointing.setup.config import Config, robot_spec
 
 
 def _summary(values: list[float]) -> dict[str, float | None]:

@@ -19,12 +19,12 @@ from hal.demonstrator import Placement
 from hal.registry import Robot
 from pointing.learner.attempt import AttemptPolicy
 from pointing.learner.habituation import Habituation, Saturation
-from pointing.learner.mran import FitResult
 from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
-from pointing.perception.percept import Eyes, Sight, VisionLost
-from pointing.run.state import PendingAction, PointingPattern, ReachSample, RunState, StageRecord
+from pointing.learner.mran import FitResult
 from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.percept import Eyes, Sight, VisionLost
 from pointing.perception.vision import check_cover
+from pointing.run.state import PendingAction, PointingPattern, ReachSample, RunState, StageRecord
 
 
 @dataclass(frozen=True)
@@ -316,7 +316,7 @@ class Experiment:
         return fit
 
     # --- habituation, saturation and the LCAS transitions -----------------------------------
-    def _stimulus(self, S: float, may_saturate: bool = True) -> bool:  # noqa: N803
+    def _stimulus(self, S: float, may_saturate: bool = True) -> bool:
         state = self.state
         g = self.learner.habituation.step(S)
         state.stimulus += 1

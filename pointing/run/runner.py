@@ -21,19 +21,19 @@ from hal.config_schema import ConfigError
 from hal.errors import HalError
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot, open_robot
+from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.perception.percept import Eyes
+from pointing.perception.vision import Segmenter
 from pointing.run import checkpoint as ckpt
 from pointing.run import metrics
-from pointing.setup.config import Config, config_hash, robot_spec
-from pointing.run.experiment import Experiment, Learner
-from pointing.setup.build_learner import build_learner, learner_params, learner_rng
-from pointing.perception.percept import Eyes
 from pointing.run.directory import RunDirectory
+from pointing.run.experiment import Experiment, Learner
 from pointing.run.state import RunState
-from pointing.learner.sensorimotor import SensorimotorMap
-from pointing.perception.vision import Segmenter
+from pointing.setup.build_learner import build_learner, learner_params, learner_rng
 from pointing.setup.build_vision import vision_params
 from pointing.setup.calibrated import CalibrationUse
 from pointing.setup.camera_model import eye_px, workspace_box_px
+from pointing.setup.config import Config, config_hash, robot_spec
 
 
 class Stopped(Exception):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from pointing.learner.attempt import AttemptPolicy
-from pointing.setup.config import Config, in_si
-from pointing.run.experiment import Learner, LearnerParams
 from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.mran import MRAN
 from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.run.experiment import Learner, LearnerParams
+from pointing.setup.config import Config, in_si
 
 
 def joint_limits(config: Config) -> list[tuple[float, float]]:

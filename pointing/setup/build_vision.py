@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from pointing.setup.config import ColourConfig, Config
 from pointing.perception.vision import ColourRange, VisionParams
+from pointing.setup.config import ColourConfig, Config
 
 
 def colour_range(colour: ColourConfig) -> ColourRange:

@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from hal.config_schema import ConfigError
 from calibration import calfile
 from calibration.context import Defaults
 from calibration.schema import Calibration
 from calibration.workspace import apply as plane_to_image
-from pointing.setup.config import Config, with_values
+from hal.config_schema import ConfigError
 from pointing.setup.build_vision import colour_range
+from pointing.setup.config import Config, with_values
 
 
 def defaults(config: Config) -> Defaults:
@@ -48,7 +48,8 @@ def apply(config: Config, cal: Calibration, source: str) -> Config:
                 raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
                                   f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
             data["arm"]["limits_deg"][name] = [lo, hi]
-    if cal.camera is not None and (cal.camera.width_px, cal.camera.height_px) != (config.camera.width_px, config.camera.height_px):
+    size = (config.camera.width_px, config.camera.height_px)
+    if cal.camera is not None and (cal.camera.width_px, cal.camera.height_px) != size:
         raise ConfigError(source, "camera", f"made for {cal.camera.width_px} x {cal.camera.height_px} frames, the "
                           f"config asks for {config.camera.width_px} x {config.camera.height_px}")
     for ball in ("hand", "object"):

@@ -202,7 +202,7 @@ class LearnerConfig(Strict):
         3000, ge=16, description="a reaching stage that never saturates ends here, logged (ours)"
     )
     babbling_novelty: Literal["error", "grew"] = Field(
-        "error", description="stage (a): a sample is novel (S = 0) when its error > e1 ('error', ours) or only when the MRAN grew ('grew', DESIGN.md)"
+        "error", description="stage (a): a sample is novel (S = 0) when its error > e1 ('error', ours) or only when the MRAN grew ('grew', docs/ARCHITECTURE.md)"
     )
     replay_passes: int = Field(
         2, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern (ours)"
@@ -312,7 +312,8 @@ class Config(Strict):
         for name, value in zip(("j1", "j2"), self.rest.pose_deg):
             lo, hi = getattr(self.arm.limits_deg, name)
             if not lo <= value <= hi:
-                raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside arm.limits_deg.{name} [{lo:g}, {hi:g}]")
+                raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside "
+                                 f"arm.limits_deg.{name} [{lo:g}, {hi:g}]")
         return self
 
 

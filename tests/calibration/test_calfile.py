@@ -8,16 +8,16 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from hal.config_schema import ConfigError
 from calibration import calfile
 from calibration.schema import Calibration, CoverCal, JointLimitsCal, RestCal
+from hal.config_schema import ConfigError
 
 
 def _calibration(**sections) -> Calibration:
     return Calibration(created="2026-12-13T10:00:00+00:00", devices={"backend": "sim", "arm": "sim-arm"}, **sections)
 
 
-def _edit(path: Path, change) -> None:  # noqa: ANN001 - a function of the parsed TOML
+def _edit(path: Path, change) -> None:
     data = tomllib.loads(path.read_text())
     change(data)
     path.write_text(tomli_w.dumps(data))
@@ -76,7 +76,7 @@ def test_hand_edit_is_refused_naming_the_hash(written: Path) -> None:
     (lambda d: d.update(hand={"hue_deg": [20.0, 20.0], "saturation_min": 0.4, "value_min": 0.3,
                               "region_px": [1.0, 1.0], "area_px": 10}), "hand.hue_deg", "two different hues"),
 ])
-def test_wrong_field_is_refused_naming_it(written: Path, change, key: str, words: str) -> None:  # noqa: ANN001
+def test_wrong_field_is_refused_naming_it(written: Path, change, key: str, words: str) -> None:
     _edit(written, change)
     with pytest.raises(ConfigError) as err:
         calfile.read(written, check_hash=False)

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from rich.console import Console
 
+from calibration import joint_limits
+from calibration.context import Context, Defaults
+from calibration.ui import Answers
 from hal.mock import MockArm
 from hal.registry import Robot
 from hal.safety import SafeArm
 from hal.spec import ArmSpec, JointLimits, SafetySpec
-from calibration import joint_limits
-from calibration.context import Context, Defaults
-from calibration.ui import Answers
 
 LIMITS_DEG = ((30.0, 110.0), (60.0, 180.0))
 
@@ -51,7 +51,7 @@ class Scripted(Answers):
         reply = self._next()
         return default if reply == "" else reply == "y"
 
-    def choose(self, question: str, choices, default: str) -> str:  # noqa: ANN001
+    def choose(self, question: str, choices, default: str) -> str:
         reply = self._next() or default
         assert reply in choices, (question, reply)
         return reply
@@ -67,11 +67,12 @@ class Scripted(Answers):
         self._next()
 
 
-def _context(answers: Answers, stops_deg=LIMITS_DEG) -> tuple[Context, HardStopArm]:  # noqa: ANN001
-    spec = ArmSpec(("j1", "j2"), (0.14, 0.20), tuple(JointLimits(*np.radians(l)) for l in LIMITS_DEG))
+def _context(answers: Answers, stops_deg=LIMITS_DEG) -> tuple[Context, HardStopArm]:
+    spec = ArmSpec(("j1", "j2"), (0.14, 0.20), tuple(JointLimits(*np.radians(pair)) for pair in LIMITS_DEG))
     mock = HardStopArm(spec, stops_deg)
     arm = SafeArm(mock, SafetySpec(max_speed=math.radians(90.0), watchdog_timeout=1.0, control_period=0.01,
-                                   move_timeout=10.0, arrival_tolerance=math.radians(0.5), hold_tolerance=math.radians(2)))
+                                   move_timeout=10.0, arrival_tolerance=math.radians(0.5),
+                                   hold_tolerance=math.radians(2)))
     arm.configure()
     arm.activate()
     robot = Robot("mock", arm, camera=None, demonstrator=None)  # type: ignore[arg-type] - this step never looks

@@ -23,7 +23,7 @@ def test_each_mask_is_tinted_and_the_rest_of_the_frame_kept() -> None:
     image = scene([hand, obj])
     picture = mask_preview(image, HAND, OBJECT, **SEG)
     assert picture.shape == image.shape and picture.dtype == np.uint8
-    for disc, colour in ((hand, HAND), (obj, OBJECT)):
+    for _disc, colour in ((hand, HAND), (obj, OBJECT)):
         inside = check(image, colour, **SEG).mask > 0
         inner = cv2.erode(inside.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
         assert np.all(picture[inner] != image[inner]), "the mask is tinted"

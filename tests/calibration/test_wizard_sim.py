@@ -11,10 +11,10 @@ import tomli_w
 
 from calibration import calfile
 from calibration.schema import ColourCal, JointLimitsCal
-from pointing.setup.calibrated import apply
-from pointing.setup.config import load
 from pointing.run.runner import open_backend
+from pointing.setup.calibrated import apply
 from pointing.setup.camera_model import eye_px, workspace_box_px
+from pointing.setup.config import load
 from tests.pointing.run_helpers import metrics, pointing, short_config
 
 
@@ -54,7 +54,7 @@ def test_auto_measures_what_the_sim_truly_is(auto_file: Path) -> None:
     # The default hue ranges are ours; the proposals must sit around the balls' true hues.
     assert cal.hand.hue_deg[0] < 30.0 < cal.hand.hue_deg[1]
     lo, hi = cal.object.hue_deg
-    assert lo < 325.0 < hi or (lo > hi and (325.0 >= lo or 325.0 <= hi))
+    assert lo < 325.0 < hi or (lo > hi and (lo <= 325.0 or hi >= 325.0))
     assert 900.0 < cal.scale.px_per_m < 1000.0
     assert cal.eye.offset_m == config.pointing.eye_offset_m and cal.cover.threshold_px <= 10.0
     # The eye's pixel, carried by the workspace fit, is where the sim's camera shows it.
@@ -121,7 +121,8 @@ def test_run_refuses_a_calibration_of_other_devices_unless_accepted(auto_file: P
     config = short_config(tmp_path)
     refused = pointing("run", "--config", str(config), "--calibration", str(other), "--out", str(tmp_path / "r1"))
     assert refused.returncode == 2
-    assert "devices.arm" in refused.stderr and "someone else's arm" in refused.stderr and "--accept-calibration" in refused.stderr
+    assert "devices.arm" in refused.stderr and "someone else's arm" in refused.stderr
+    assert "--accept-calibration" in refused.stderr
     assert not (tmp_path / "r1").exists()
     accepted = pointing("run", "--config", str(config), "--calibration", str(other), "--accept-calibration",
                         "--episodes", "1", "--out", str(tmp_path / "r2"))
@@ -130,7 +131,8 @@ def test_run_refuses_a_calibration_of_other_devices_unless_accepted(auto_file: P
 
 
 def test_run_refuses_limits_outside_the_hardware(auto_file: Path, tmp_path: Path) -> None:
-    wide = _sealed_copy(auto_file, tmp_path / "wide.toml", limits=JointLimitsCal(j1_deg=(20.0, 110.0), j2_deg=(60.0, 180.0)),
+    wide = _sealed_copy(auto_file, tmp_path / "wide.toml",
+                        limits=JointLimitsCal(j1_deg=(20.0, 110.0), j2_deg=(60.0, 180.0)),
                         rest=None)
     refused = pointing("run", "--calibration", str(wide), "--out", str(tmp_path / "r"))
     assert refused.returncode == 2 and "limits.j1_deg" in refused.stderr and "hardware" in refused.stderr

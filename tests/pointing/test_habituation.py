@@ -38,7 +38,7 @@ def test_g_is_clipped_at_zero() -> None:
     g = 1 - 1 / 0.9
     h = familiar(11)
     assert h.history == pytest.approx(tuple(g + (1 - g) * 0.82**t for t in range(12)), rel=1e-12)
-    assert h.G == pytest.approx(0.0141193, abs=1e-7)
+    assert pytest.approx(0.0141193, abs=1e-7) == h.G
     assert h.step(1) == 0.0
     assert h.step(1) == 0.0
 

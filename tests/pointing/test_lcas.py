@@ -25,5 +25,5 @@ def test_impossible_transitions_are_refused():
 
 
 def test_only_reaching_stages_rest_on_saturation():
-    assert REST_ON_SATURATION == {Stage.A_BABBLING, Stage.B_REACH}
+    assert {Stage.A_BABBLING, Stage.B_REACH} == REST_ON_SATURATION
     assert [s.value for s in Stage] == ["a_babbling", "b_reach_in_range", "c_attempt", "d_random", "e_interaction"]

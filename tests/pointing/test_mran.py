@@ -165,7 +165,7 @@ def test_small_windowed_rms_alone_blocks_growth() -> None:
 
 def test_with_the_default_window_the_rms_test_never_blocks_alone() -> None:
     model = MRAN()
-    for i in range(200):
+    for _ in range(200):
         model.partial_fit([0.0, 0.0], [0.0, 0.0])
     result = model.partial_fit([0.5, 0.5], [0.0501, 0.0])
     assert result.rms_window >= result.error_norm / math.sqrt(48) > model.e2
@@ -179,7 +179,7 @@ def test_e3_schedule_advances_on_every_sample() -> None:
     assert model.e3_at(1741) == pytest.approx(0.07, abs=1e-4)
     assert model.e3_at(5000) == 0.07
     e3s = []
-    for i in range(5):
+    for _ in range(5):
         e3s.append(model.partial_fit([0.0, 0.0], [0.5, 0.5]).e3)  # only the first one grows
     assert model.n_seen_ == 5 and model.n_units_ == 1
     np.testing.assert_allclose(e3s, [0.4 * 0.999**n for n in range(5)])

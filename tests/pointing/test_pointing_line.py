@@ -11,10 +11,10 @@ import pytest
 
 from hal.config_schema import ConfigError
 from hal.geometry import PointingCriterion, forward
-from pointing.setup.config import load, robot_spec
 from pointing.run.experiment import pointing_line
 from pointing.run.runner import open_backend
 from pointing.setup.camera_model import eye_px, workspace_box_px
+from pointing.setup.config import load, robot_spec
 
 SPAN = (0.5, 2.0)
 

@@ -29,7 +29,7 @@ def finished_run(tmp_path_factory):
 def test_metrics_hold_every_key_design_md_names(finished_run):
     run_dir, _, _ = finished_run
     m = metrics(run_dir)
-    assert DESIGN_KEYS <= set(m)
+    assert set(m) >= DESIGN_KEYS
     assert set(m["versions"]) == {"package", "python", "numpy", "pybullet", "opencv"}
     assert m["backend"] == "sim" and m["seed"] == 3 and len(m["config_hash"]) == 64
     mran = m["mran"]
@@ -121,9 +121,9 @@ def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
     and eye, and learns to point from them."""
     from pathlib import Path
 
-    from pointing.setup.config import load
     from pointing.run.runner import open_backend
     from pointing.setup.camera_model import eye_px, workspace_box_px
+    from pointing.setup.config import load
 
     other = Path(__file__).parents[2] / "docs" / "other-arm.toml"
     config = short_config(tmp_path, other.read_text())

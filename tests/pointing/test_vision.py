@@ -12,7 +12,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pointing.setup.config import load
 from pointing.perception.vision import (
     DEG_PER_HUE_UNIT,
     Blob,
@@ -28,6 +27,7 @@ from pointing.perception.vision import (
     hue_lut,
 )
 from pointing.setup.build_vision import vision_params
+from pointing.setup.config import load
 
 W, H = 640, 480
 BGR = tuple[int, int, int]
@@ -156,7 +156,7 @@ def test_hue_lut_maps_degrees_to_full_hue_units() -> None:
     assert np.flatnonzero(lut).tolist() == list(range(11, 33))
     wrap = hue_lut(ColourRange((340.0, 20.0), 0.0, 0.0))
     # 340 / 1.40625 = 241.8, 20 / 1.40625 = 14.2: units 242..255 and 0..14.
-    assert np.flatnonzero(wrap).tolist() == list(range(0, 15)) + list(range(242, 256))
+    assert np.flatnonzero(wrap).tolist() == list(range(15)) + list(range(242, 256))
     assert hue_lut(ColourRange((0.0, 360.0), 0.0, 0.0)).all()
 
 

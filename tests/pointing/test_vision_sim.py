@@ -10,9 +10,9 @@ import pytest
 
 from hal.geometry import elbow, forward
 from hal.registry import Robot, RobotSpec, open_robot
-from pointing.setup.config import load, robot_spec
 from pointing.perception.vision import check_cover, detect
 from pointing.setup.build_vision import vision_params
+from pointing.setup.config import load, robot_spec
 from sim_backend.options import Options
 
 POSES = 200

@@ -46,6 +46,5 @@ def test_restored_world_continues_exactly_like_the_original() -> None:
 
 
 def test_foreign_snapshot_is_refused() -> None:
-    with started() as robot:
-        with pytest.raises(ValueError, match="not a sim snapshot"):
-            robot.resumable.restore({"format": "something else"})
+    with started() as robot, pytest.raises(ValueError, match="not a sim snapshot"):
+        robot.resumable.restore({"format": "something else"})
