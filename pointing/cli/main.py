@@ -9,6 +9,7 @@ foresee, one line saying where the full traceback was written (`--debug` prints 
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 import tempfile
@@ -56,6 +57,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="pointing", description="A lab arm that learns to point the way an infant does (Chao et al., 2014)."
     )
     parser.add_argument("--debug", action="store_true", help="print the full traceback of an unexpected error")
+    parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
+                        help="what goes to stderr besides errors: progress lines without a terminal, "
+                             "the devices' own log")
     sub = parser.add_subparsers(dest="command", required=True)
 
     config = sub.add_parser("config", help="print or check the configuration")
@@ -92,6 +96,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s",
+                        datefmt="%H:%M:%S", stream=sys.stderr)
     try:
         return _dispatch(args)
     except ConfigError as exc:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,10 @@ from pointing.run.runner import Runner, Stopped, default_out
 from pointing.setup.calibrated import apply, load_use
 from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, config_hash, load, with_values
 
+# Progress and notes go to stderr; the summary, what a script may want to keep, to stdout.
 console = Console(stderr=True)
+out = Console()
+log = logging.getLogger("pointing.run")
 
 
 def _progress() -> Progress:
@@ -43,6 +47,7 @@ def _progress() -> Progress:
 def _evaluator(progress: Progress) -> Any:
     def run(config: Config, learner: Learner) -> dict[str, Any]:
         e = config.evaluation
+        log.info("evaluating on %d fresh reachable and %d out-of-reach targets", e.reach_targets, e.point_targets)
         task = progress.add_task("evaluate", total=e.reach_targets + e.point_targets, stage="evaluation",
                                  iteration="-", neurons=learner.sensorimotor.n_units, G=0.0)
         return evaluate(config, learner.sensorimotor, seed=e.seed, reach_targets=e.reach_targets,
@@ -84,10 +89,18 @@ def run(args: argparse.Namespace) -> int:
         task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0,
                                  neurons=0, G=1.0)
 
+        last: list[tuple[str, int]] = []
+
         def on_tick(experiment: Experiment) -> None:
             s = experiment.state
             progress.update(task, completed=s.episode, stage=s.stage, iteration=s.iteration,
                             neurons=experiment.learner.sensorimotor.n_units, G=experiment.learner.habituation.G)
+            if not console.is_terminal and (not last or last[-1] != (s.stage, s.episode)):
+                # No bar without a terminal (a log file, CI, a pipe): a plain line per change.
+                last[:] = [(s.stage, s.episode)]
+                log.info("stage %s, episode %d of %d, iteration %d, neurons %d, G %.3f", s.stage, s.episode,
+                         config.learner.episodes, s.iteration, experiment.learner.sensorimotor.n_units,
+                         experiment.learner.habituation.G)
 
         runner = Runner(config, directory, calibration=use, on_tick=on_tick, evaluate=_evaluator(progress))
         try:
@@ -116,6 +129,8 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
     table.add_column("measure")
     table.add_column("value", justify="right")
     table.add_column("paper / target")
+    if m.get("calibration_hash"):
+        table.caption = f"calibration sha256 {m['calibration_hash'][:12]}…"
     attempts = m["pointing"]["attempts_per_episode"]
     paper = paper_check.summary(m)
     recovery = paper["error_recovery"]
@@ -145,8 +160,8 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
         ]
     for name, value, target in rows:
         table.add_row(name, str(value), target)
-    console.print(table)
-    console.print(f"metrics: {directory.file(RunDirectory.METRICS)}   figures: {directory.figures}")
+    out.print(table)
+    out.print(f"metrics: {directory.file(RunDirectory.METRICS)}   figures: {directory.figures}")
 
 
 def _q(m: dict[str, Any]) -> str:

@@ -10,7 +10,7 @@ from tests.pointing.run_helpers import comparable, metrics, pointing, short_conf
 
 pytestmark = pytest.mark.slow
 
-DESIGN_KEYS = {
+METRICS_KEYS = {
     "backend", "seed", "wall_time_s", "versions", "config_hash", "calibration_hash", "stages", "mran",
     "excitation", "pointing", "evaluation",
 }
@@ -26,10 +26,20 @@ def finished_run(tmp_path_factory):
     return run_dir, config, done
 
 
-def test_metrics_hold_every_key_design_md_names(finished_run):
+def test_the_summary_goes_to_stdout_and_progress_to_stderr_as_plain_lines(finished_run):
+    run_dir, _, done = finished_run
+    assert "measure" in done.stdout and f"metrics: {run_dir / 'metrics.json'}" in done.stdout
+    progress = [line for line in done.stderr.splitlines() if " pointing.run: " in line]
+    stages = [line.split("stage ")[1].split(",")[0] for line in progress if "stage " in line]
+    assert stages[:3] == ["a_babbling", "b_reach_in_range", "c_attempt"]
+    assert any("evaluating on 8 fresh reachable and 8 out-of-reach targets" in line for line in progress)
+    assert "━" not in done.stderr  # no progress bar without a terminal
+
+
+def test_metrics_hold_every_key_the_architecture_names(finished_run):
     run_dir, _, _ = finished_run
     m = metrics(run_dir)
-    assert set(m) >= DESIGN_KEYS
+    assert set(m) >= METRICS_KEYS
     assert set(m["versions"]) == {"package", "python", "numpy", "pybullet", "opencv"}
     assert m["backend"] == "sim" and m["seed"] == 3 and len(m["config_hash"]) == 64
     mran = m["mran"]
