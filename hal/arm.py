@@ -1,21 +1,84 @@
 """The arm interface the learner sees, and the template every arm backend fills in.
 
-`Arm` owns the cross-cutting work (lifecycle checks, held-joint supervision, no jump on
-activation); a backend implements the small `_read_positions` / `_write_positions` /
-`_stop` template, as python-can's backends implement `_recv_internal` and `send`.
+`ArmInterface` is what the learner and the calibration wizard use of an arm: the backend
+behind its safety layer (`hal.safety.SafeArm`), which is the only thing that clips. `Arm`
+owns the cross-cutting work of a backend (lifecycle checks, held-joint supervision, no jump
+on activation); a backend implements the small `_read_positions` / `_write_positions` /
+`_stop` template, as python-can's backends implement `_recv_internal` and `send`. Below the
+safety layer nothing clips: a backend refuses a target outside its limits.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from hal.clock import Clock, WallClock
 from hal.errors import HeldJointError, UnsafeCommandError
 from hal.lifecycle import Lifecycle, LifecycleState
-from hal.spec import ArmSpec
-from hal.types import JointState
+from hal.spec import ArmSpec, JointLimits, SafetySpec
+from hal.types import CommandResult, JointState
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """Where a blocking move ended, and the target it really went for."""
+
+    state: JointState
+    target: CommandResult
+
+
+@runtime_checkable
+class ArmInterface(Protocol):
+    """An arm as the learner and the wizard use it: a backend seen through its limits.
+
+    Lifecycle and reads pass through to the backend; every motion (`command`, `move_to`) is
+    clipped to `limits`, rate-limited and supervised (held joints, watchdog, e-stop latch).
+    `Robot.arm` is typed with this, so a bare backend (an `Arm`) cannot be handed to the
+    learner by mistake: it has no `move_to`, no `limit` and no latch.
+    """
+
+    @property
+    def device_name(self) -> str: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def spec(self) -> ArmSpec: ...
+    @property
+    def limits(self) -> tuple[JointLimits, ...]: ...
+    @property
+    def safety(self) -> SafetySpec: ...
+    @property
+    def clock(self) -> Clock: ...
+    @property
+    def state(self) -> LifecycleState: ...
+    @property
+    def estop_latched(self) -> bool: ...
+    @property
+    def setpoint(self) -> np.ndarray | None: ...
+    @property
+    def trips(self) -> int: ...
+
+    def identity(self) -> dict[str, str]: ...
+    def configure(self) -> None: ...
+    def activate(self) -> None: ...
+    def deactivate(self) -> None: ...
+    def close(self) -> None: ...
+    def read(self) -> JointState: ...
+    def enable(self) -> None: ...
+    def disable(self) -> None: ...
+    def check_held(self, state: JointState | None = None) -> dict[str, float]: ...
+    def estop(self) -> None: ...
+    def reset_estop(self) -> None: ...
+    def limit(self, positions: np.ndarray) -> CommandResult: ...
+    def command(self, positions: np.ndarray) -> CommandResult: ...
+    def move_to(self, positions: np.ndarray, timeout: float | None = None,
+                tolerance: float | None = None) -> MoveResult: ...
+    def poll_watchdog(self) -> bool: ...
+
 
 READABLE = (LifecycleState.INACTIVE, LifecycleState.ACTIVE)
 
@@ -29,6 +92,7 @@ class Arm(Lifecycle, ABC):
         self.clock: Clock = clock or WallClock()
         self.device_name = name
         self._enabled = False
+        self._hold: np.ndarray | None = None  # the set-point `activate(hold=...)` starts from
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -50,7 +114,10 @@ class Arm(Lifecycle, ABC):
 
     @abstractmethod
     def _write_positions(self, positions: np.ndarray) -> None:
-        """Send position set-points (rad) for the active joints; must not block."""
+        """Send position set-points (rad) for the active joints; must not block (a handshake
+        the device needs is started here and finished by later reads). A target outside the
+        backend's limits is refused with `UnsafeCommandError`, never clamped: clipping is the
+        safety layer's."""
 
     @abstractmethod
     def _stop(self) -> None:
@@ -60,6 +127,19 @@ class Arm(Lifecycle, ABC):
         """Switch the drives' power stage; backends without one need not override."""
 
     # --- public API ---------------------------------------------------------------------
+    def activate(self, hold: np.ndarray | None = None) -> None:
+        """Switch the drives on, holding the active joints at `hold` (rad) or, by default,
+        where they are measured. The safety layer passes the measured position clipped to
+        its limits, so that a joint standing a hair outside them (an overshoot at a limit)
+        is held at the limit rather than refused by the backend."""
+        if hold is not None:
+            hold = self._checked(np.asarray(hold, dtype=float), "activation hold")
+        self._hold = hold
+        try:
+            super().activate()
+        finally:
+            self._hold = None
+
     def read(self) -> JointState:
         self.require(*READABLE, action="read")
         positions, held = self._read_positions()
@@ -68,15 +148,7 @@ class Arm(Lifecycle, ABC):
     def command(self, positions: np.ndarray) -> None:
         """Send set-points as they are. The safety layer is what clips; this only checks."""
         self.require(LifecycleState.ACTIVE, action="command")
-        target = np.asarray(positions, dtype=float)
-        if target.shape != (len(self.joint_names),):
-            raise UnsafeCommandError(
-                self.device_name,
-                f"command needs {len(self.joint_names)} positions, got shape {target.shape}",
-            )
-        if not np.all(np.isfinite(target)):
-            raise UnsafeCommandError(self.device_name, f"non-finite command refused: {target}")
-        self._write_positions(target)
+        self._write_positions(self._checked(np.asarray(positions, dtype=float), "command"))
 
     def enable(self) -> None:
         self.require(*READABLE, action="enable")
@@ -111,8 +183,35 @@ class Arm(Lifecycle, ABC):
     def _on_activate(self) -> None:
         # Start from where the arm is, so activation never makes it jump.
         positions, _ = self._read_positions()
-        self._write_positions(positions)
+        self._write_positions(self._activation_target(positions))
         self.enable_on_activate()
+
+    def _activation_target(self, measured: np.ndarray) -> np.ndarray:
+        """What activation holds: the `hold` given to `activate`, else the measured position."""
+        return measured if self._hold is None else self._hold.copy()
+
+    def _refuse_outside_limits(self, positions: np.ndarray) -> None:
+        """For a backend whose units are the spec's radians: a target outside the limits is
+        refused. Compared exactly: the safety layer clips to these very floats, so a clipped
+        target is equal to its limit, not a rounding away from it."""
+        for name, lim, value in zip(self.joint_names, self.spec.limits, positions, strict=True):
+            if not lim.lower <= value <= lim.upper:
+                raise UnsafeCommandError(
+                    self.device_name,
+                    f"{name} target {np.degrees(value):.4f} deg outside the limits "
+                    f"[{np.degrees(lim.lower):.4f}, {np.degrees(lim.upper):.4f}] deg; refused, not "
+                    "clipped (the safety layer clips)",
+                )
+
+    def _checked(self, target: np.ndarray, what: str) -> np.ndarray:
+        if target.shape != (len(self.joint_names),):
+            raise UnsafeCommandError(
+                self.device_name,
+                f"{what} needs {len(self.joint_names)} positions, got shape {target.shape}",
+            )
+        if not np.all(np.isfinite(target)):
+            raise UnsafeCommandError(self.device_name, f"non-finite {what} refused: {target}")
+        return target
 
     def enable_on_activate(self) -> None:
         self._set_enabled(True)

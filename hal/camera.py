@@ -1,14 +1,31 @@
-"""The camera interface: `read()` for the next frame, `read_latest(max_age)` for a fresh one."""
+"""The camera interface: `read()` for the next frame, `read_latest(max_age)` for a fresh one.
+
+`Camera` owns both reads and the frames' sequence numbers (LeRobot's split: a blocking read
+of a frame not delivered before, and a read of the newest frame); a backend fills in a small
+template, as `hal.arm.Arm`'s backends do:
+
+* `_grab()`: capture one image from the device now. Every camera has it.
+* a synchronous camera (the simulator renders, a file decodes) needs nothing else: `read()`
+  grabs, and `read_latest()`, having no newer frame kept, grabs too;
+* a camera with a reader thread calls `_grab()` from that thread, numbers each image with
+  `_number()` and keeps the newest; it overrides `_next_frame(after)` (wait for a frame
+  numbered above `after`) and `_latest()` (the newest frame, without waiting).
+"""
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
+
+import numpy as np
 
 from hal.clock import Clock, WallClock
 from hal.errors import StaleFrameError
 from hal.lifecycle import Lifecycle, LifecycleState
 from hal.spec import CameraSpec
 from hal.types import Frame
+
+READABLE = (LifecycleState.INACTIVE, LifecycleState.ACTIVE)
 
 
 class Camera(Lifecycle, ABC):
@@ -19,16 +36,34 @@ class Camera(Lifecycle, ABC):
         self.spec = spec
         self.clock: Clock = clock or WallClock()
         self.device_name = name
-        self._sequence = 0
+        self._sequence = 0  # images numbered so far
+        self._delivered = 0  # the highest sequence number read() or read_latest() returned
+        self._numbering = threading.Lock()  # a reader thread numbers while the caller reads
 
+    # --- template for backends -------------------------------------------------------
     @abstractmethod
-    def _grab(self) -> tuple[object, float]:
-        """Capture one image now: (BGR array, timestamp on this camera's clock)."""
+    def _grab(self) -> tuple[np.ndarray, float]:
+        """Capture one image from the device now: (BGR array, timestamp on this camera's
+        clock). Called by `read()` on a synchronous camera, by the reader thread otherwise."""
+
+    def _next_frame(self, after: int) -> Frame:
+        """Block until there is a frame numbered above `after`, and return it. A synchronous
+        camera's every grab is new, so by default: grab one and number it."""
+        image, stamp = self._grab()
+        return self._number(image, stamp)
 
     def _latest(self) -> Frame | None:
-        """The newest frame already captured, if the backend keeps one (reader threads do)."""
+        """The newest frame already captured, without waiting, if the backend keeps one
+        (reader threads do); None makes `read_latest` grab one."""
         return None
 
+    def _number(self, image: np.ndarray, stamp: float) -> Frame:
+        """The captured image as the next frame in sequence; safe from a reader thread."""
+        with self._numbering:
+            self._sequence += 1
+            return Frame(image, stamp, self._sequence)
+
+    # --- public API ---------------------------------------------------------------------
     def identity(self) -> dict[str, str]:
         """What names this very camera (a stable path, a serial number), for calibrations."""
         return {"camera": self.device_name}
@@ -38,17 +73,21 @@ class Camera(Lifecycle, ABC):
         return {}
 
     def read(self) -> Frame:
-        self.require(LifecycleState.INACTIVE, LifecycleState.ACTIVE, action="read a frame")
-        image, stamp = self._grab()
-        self._sequence += 1
-        return Frame(image, stamp, self._sequence)  # type: ignore[arg-type]
+        """The next frame, one not delivered before; blocks until there is one."""
+        self.require(*READABLE, action="read a frame")
+        frame = self._next_frame(self._delivered)
+        self._delivered = max(self._delivered, frame.sequence)
+        return frame
 
     def read_latest(self, max_age: float | None = None) -> Frame:
         """The newest frame, refused when older than `max_age` seconds."""
+        self.require(*READABLE, action="read a frame")
         max_age = self.spec.max_frame_age if max_age is None else max_age
         frame = self._latest()
         if frame is None:
             frame = self.read()
+        else:
+            self._delivered = max(self._delivered, frame.sequence)
         age = self.clock.now() - frame.timestamp
         if age > max_age:
             raise StaleFrameError(

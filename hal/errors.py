@@ -21,7 +21,15 @@ class LifecycleError(HalError):
 
 
 class UnsafeCommandError(HalError):
-    """A command was refused outright (NaN, infinity, wrong size); nothing was sent."""
+    """A command was refused outright (NaN, infinity, wrong size, or, below the safety layer,
+    a target outside the limits); nothing was sent."""
+
+
+class NotEnabledError(HalError):
+    """A command reached an arm whose drives are stopped or switched off; nothing was sent.
+
+    Writes never switch drives on: `enable()` or `activate()` does, from where the arm stands.
+    """
 
 
 class EStopLatchedError(HalError):

@@ -2,7 +2,8 @@
 
 It runs the learner without a simulator or hardware, and its failure knobs (a stuck joint,
 a held joint that drifts, a drive fault) let every safety path be exercised. Every
-set-point it receives is kept in `received`, which is how tests prove what reached it.
+set-point it receives is kept in `received`, which is how tests prove what reached it; like
+every backend it refuses a target outside the limits instead of clipping it.
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ class MockArm(Arm):
 
     def _write_positions(self, positions: np.ndarray) -> None:
         self._check_fault()
+        self._refuse_outside_limits(positions)
         self.received.append(np.array(positions, dtype=float))
         self.received_times.append(self.manual_clock.now())
         self.target = np.array(positions, dtype=float)

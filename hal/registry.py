@@ -19,11 +19,11 @@ from typing import Any
 
 import pydantic
 
+from hal.arm import ArmInterface
 from hal.camera import Camera
 from hal.config_schema import ConfigError, validate
 from hal.demonstrator import Demonstrator
 from hal.geometry import PointingCriterion
-from hal.safety import SafeArm
 from hal.spec import ArmSpec, CameraSpec, SafetySpec
 from hal.truth import GroundTruth, Resumable
 
@@ -44,7 +44,7 @@ class Robot:
     """An opened backend: the arm behind its safety layer, the camera, the demonstrator."""
 
     name: str
-    arm: SafeArm
+    arm: ArmInterface
     camera: Camera
     demonstrator: Demonstrator
     truth: GroundTruth | None = None

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
 
 import numpy as np
 
-from hal.arm import Arm
+from hal.arm import Arm, MoveResult
+from hal.clock import Clock
 from hal.errors import (
     EStopLatchedError,
     HeldJointError,
@@ -23,20 +23,15 @@ from hal.errors import (
     WatchdogError,
 )
 from hal.lifecycle import LifecycleState
-from hal.spec import SafetySpec
+from hal.spec import ArmSpec, SafetySpec
 from hal.types import CommandResult, JointState
 
-
-@dataclass(frozen=True)
-class MoveResult:
-    """Where a blocking move ended, and the target it really went for."""
-
-    state: JointState
-    target: CommandResult
+__all__ = ["MoveResult", "SafeArm"]
 
 
 class SafeArm:
-    """An `Arm` seen through its limits. Lifecycle and reads pass through to the backend."""
+    """An `Arm` seen through its limits: the `ArmInterface` every backend is used through.
+    Lifecycle and reads pass through to the backend; this is the one place that clips."""
 
     def __init__(self, arm: Arm, safety: SafetySpec, *, watchdog_thread: bool = False) -> None:
         self.arm = arm
@@ -68,8 +63,13 @@ class SafeArm:
         return self.arm.identity()
 
     @property
-    def spec(self):  # noqa: ANN201 - ArmSpec, kept loose to mirror Arm
+    def spec(self) -> ArmSpec:
         return self.arm.spec
+
+    @property
+    def clock(self) -> Clock:
+        """The clock the backend runs on (simulated time in a simulation)."""
+        return self.arm.clock
 
     @property
     def state(self) -> LifecycleState:
@@ -92,9 +92,13 @@ class SafeArm:
             if self._estop_latched:
                 raise EStopLatchedError(self.device_name, "e-stop latched; reset_estop() first")
             measured = self.arm.read().positions if self.arm.state is LifecycleState.INACTIVE else None
+            hold = None
             if measured is not None:
                 self._refuse_outside_limits(measured)
-            self.arm.activate()
+                # The backend refuses a target outside the limits, and a joint may stand a
+                # hair outside them (inside the slack above): it is held at the limit.
+                hold = np.clip(measured, *self._bounds())
+            self.arm.activate(hold=hold)
             self._seed()
 
     def deactivate(self) -> None:
@@ -226,12 +230,11 @@ class SafeArm:
             return True
 
     # --- internals ------------------------------------------------------------------
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([lim.lower for lim in self.limits]), np.array([lim.upper for lim in self.limits])
+
     def _seed(self) -> None:
-        self._setpoint = np.clip(
-            self.arm.read().positions,
-            [lim.lower for lim in self.limits],
-            [lim.upper for lim in self.limits],
-        )
+        self._setpoint = np.clip(self.arm.read().positions, *self._bounds())
         self._last_sent_time = self.arm.clock.now()
         self._watchdog_reason = None
         self._watchdog_armed = False
@@ -281,7 +284,7 @@ class SafeArm:
                     f"{name} rate-limited to {math.degrees(self.safety.max_speed):.1f} deg/s"
                 )
         # Clipping after the step keeps a set-point that started outside new limits moving in.
-        return np.clip(limited, [lim.lower for lim in self.limits], [lim.upper for lim in self.limits])
+        return np.clip(limited, *self._bounds())
 
     def _send(self, sent: np.ndarray) -> None:
         self.arm.command(sent)

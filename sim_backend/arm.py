@@ -24,6 +24,7 @@ class SimArm(Arm):
         return self.body.read()
 
     def _write_positions(self, positions: np.ndarray) -> None:
+        self._refuse_outside_limits(positions)
         self.body.drive(positions)
 
     def _stop(self) -> None:

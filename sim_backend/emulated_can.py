@@ -13,8 +13,12 @@ their TPDOs.
 Determinism: the emulator runs on simulated time only (no tick thread); the host's heartbeat
 is produced and the drives' heartbeats supervised on simulated time too; and before and after
 each step the bridge waits until each side has handled every frame the other sent (the
-virtual bus delivers through notifier threads). The SDO/set-point reply timeouts stay in wall
-time; only a missed one (retried, or a fault) could make two runs differ.
+virtual bus delivers through notifier threads). The arm's writes do not wait for the drives'
+set-point acknowledges, so a set-point written while the previous one's acknowledge was still
+on its way waits in the arm's queue; before the drives move, the bridge polls the arm's
+handshakes until none is queued, so every step runs on the newest set-point whatever the
+threads' timing. The SDO/set-point reply timeouts stay in wall time; only a missed one
+(retried, or a fault) could make two runs differ.
 
 Config: the `[sim]` section as for `sim`, plus `[sim.cia402]` (node ids, scaling and timeouts
 as in `[can]`, and seeded SDO faults).
@@ -66,51 +70,52 @@ class Options(SimOptions):
 
 
 class _CountingBus:
-    """Wraps a bus's send to count the frames it put on the wire."""
+    """Wraps a bus to count the frames it put on the wire (`sent`) and the frames its reader
+    has finished with (`handled`).
+
+    A frame counts as handled when the reader comes back to `recv` for the next one: a
+    python-can notifier hands each frame to every listener before it receives again. So the
+    count is exact from the bus's first frame on, however late the notifier starts (a
+    listener added to a running notifier would miss, or count twice, the frames in flight
+    then). The last frame of a notifier that stops is counted by the next one's first `recv`:
+    handled or lost, it will not come again.
+    """
 
     def __init__(self, bus: can.BusABC) -> None:
-        self.bus, self.sent = bus, 0
-        send = bus.send
+        self.bus, self.sent, self.handled = bus, 0, 0
+        send, recv = bus.send, bus.recv
+        holding = False  # the last recv returned a frame, and its listeners have it now
 
-        def counted(msg: can.Message, timeout: float | None = None) -> None:
+        def counted_send(msg: can.Message, timeout: float | None = None) -> None:
             send(msg, timeout)
             self.sent += 1
 
-        bus.send = counted  # type: ignore[method-assign]
+        def counted_recv(timeout: float | None = None) -> can.Message | None:
+            nonlocal holding
+            if holding:
+                self.handled += 1
+                holding = False
+            msg = recv(timeout)
+            holding = msg is not None
+            return msg
 
-
-class _Counter(can.Listener):
-    """Last listener of a notifier: counts frames once the ones before it have handled them."""
-
-    def __init__(self) -> None:
-        self.handled = 0
-
-    def on_message_received(self, msg: can.Message) -> None:
-        self.handled += 1
+        bus.send = counted_send  # type: ignore[method-assign]
+        bus.recv = counted_recv  # type: ignore[method-assign]
 
 
 class DriveBridge:
     """Couples the emulated drives to the sim arm, one clock step at a time."""
 
     barrier_timeout_s = 2.0
+    settle_rounds = 4  # one is enough when the drives acknowledge each frame at once, as ours do
 
     def __init__(self, world: SimWorld, emulator: Cia402Emulator, arm: Cia402Arm,
                  host_bus: _CountingBus, drive_bus: _CountingBus, clock: ManualClock) -> None:
         self.world, self.emulator, self.arm = world, emulator, arm
         self.host_bus, self.drive_bus, self.emu_clock = host_bus, drive_bus, clock
-        self.host_handled = _Counter()
-        self._listening: Any = None
         n = len(world.spec.arm.joint_names)
         self.active, self.held = arm.joints[:n], arm.joints[n:]
         self.steps = 0
-
-    def _host_listening(self) -> None:
-        client = self.arm.client
-        notifier = client.network.notifier if client is not None else None
-        if notifier is not None and notifier is not self._listening:
-            self.host_handled.handled = self.drive_bus.sent  # frames before this were handled or lost
-            notifier.add_listener(self.host_handled)
-            self._listening = notifier
 
     def _wait(self, done: Any, what: str) -> None:
         deadline = time.monotonic() + self.barrier_timeout_s
@@ -125,9 +130,20 @@ class DriveBridge:
                    f"the drives did not handle the host's {self.host_bus.sent} frames")
         client = self.arm.client
         if client is not None and client.connected:
-            self._host_listening()
-            self._wait(lambda: self.host_handled.handled >= self.drive_bus.sent,
+            # The host bus hears the drives' bus only (a virtual channel of its own).
+            self._wait(lambda: self.host_bus.handled >= self.drive_bus.sent,
                        f"the host did not handle the drives' {self.drive_bus.sent} frames")
+
+    def settle_setpoints(self) -> None:
+        """Until no set-point waits behind an unacknowledged one: after a barrier the drives'
+        acknowledges are in, so each poll sends what was queued (one more barrier each). A
+        drive that does not acknowledge (a fault) is left to the arm to report."""
+        for _ in range(self.settle_rounds):
+            client = self.arm.client
+            if client is None or not any(h.queued is not None for h in client.setpoint_handshakes.values()):
+                return
+            self.arm.poll()
+            self.barrier()
 
     def step(self, n: int) -> None:
         """`n` physics steps, in chunks no longer than the host's heartbeat period, so that a
@@ -142,6 +158,7 @@ class DriveBridge:
         if client is not None:
             client.beat()
         self.barrier()
+        self.settle_setpoints()
         dt = n / self.world.physics_hz
         measured, _ = self.world.arm.read()
         targets = np.array(measured, dtype=float)

@@ -6,6 +6,21 @@ profile parameters, PDO mapping with SDO as the fallback, profile position mode,
 machine to OPERATION ENABLED), then sends set-points with the new-set-point handshake and
 reads positions in radians. Heartbeat loss, EMCY and drive faults become typed errors naming
 the node; ``check()`` raises them, and every other call checks first.
+
+The new-set-point handshake (profile position mode) has a blocking form, ``command()`` and
+``hold()``, which return once the drive has acknowledged, and a non-blocking one for a control
+loop: ``send_setpoint()`` stages the target and raises controlword bit 4, nothing more, and
+``poll_setpoints()`` moves each drive's handshake on from what the drive last reported
+(``SetpointHandshake``): an acknowledge (statusword bit 12) lowers bit 4 again, and a newer
+set-point asked for while one was in flight (only the latest is kept) goes out then. A drive
+that does not acknowledge within ``SETPOINT_ACK_TIMEOUT`` has its bit lowered and a
+``Cia402TimeoutError`` naming it reported, raised by the next call. The acknowledge is read
+from the drive's latest TPDO: a set-point raised right after the previous one's bit fell, before
+the drive's answer to that fall is in, may be taken as acknowledged by the previous acknowledge;
+the drive still sees both edges, in bus order, as with the blocking form. (So a drive whose
+acknowledge stays up is not caught here; one that does not follow is caught by the motion
+supervision above.) Targets outside a joint's software limits are refused
+(``Cia402LimitError``), never clipped.
 """
 
 from __future__ import annotations
@@ -27,8 +42,8 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from . import codec
 from .errors import (Cia402CommandError, Cia402ConfigError, Cia402EmcyError, Cia402Error,
-                     Cia402FaultError, Cia402FrameError, Cia402HeartbeatError, Cia402SdoError,
-                     Cia402SdoTimeoutError, Cia402StateError, Cia402TimeoutError)
+                     Cia402FaultError, Cia402FrameError, Cia402HeartbeatError, Cia402LimitError,
+                     Cia402SdoError, Cia402SdoTimeoutError, Cia402StateError, Cia402TimeoutError)
 from .od import INT32_MAX, INT32_MIN, object_dictionary, sdo_variable
 from .statemachine import (AUTOMATIC, CONTROLWORD, CW_NEW_SETPOINT, SW_SETPOINT_ACK,
                            SW_TARGET_REACHED, Command, State, next_command,
@@ -76,6 +91,20 @@ class JointSpec:
     def limits_counts(self) -> tuple[int, int]:
         a, b = (self.scaling.to_counts(r) for r in self.limits_rad)
         return min(a, b), max(a, b)  # a negative direction swaps them
+
+
+@dataclass
+class SetpointHandshake:
+    """One drive's new-set-point handshake while controlword bit 4 is up.
+
+    ``counts`` went out with the rising bit at ``raised_at`` (``time.monotonic()``); the
+    drive has not been seen acknowledging it yet. ``queued`` is a newer set-point asked for
+    meanwhile: it replaces any older one queued and is sent once the drive acknowledges.
+    """
+
+    counts: int
+    raised_at: float
+    queued: int | None = None
 
 
 def default_joints(scaling: JointScaling = JointScaling()) -> tuple[JointSpec, ...]:
@@ -183,6 +212,7 @@ class Cia402Client:
         self._tpdo_lengths: dict[int, int] = {}
         self._host_heartbeat: Any = None
         self._connected = False
+        self._handshakes: dict[int, SetpointHandshake] = {}  # by node id, while bit 4 is up
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -226,6 +256,7 @@ class Cia402Client:
     def close(self) -> None:
         self.stop_host_heartbeat()
         self._supervised.clear()
+        self._handshakes.clear()
         if not self._connected:
             return
         self._connected = False
@@ -293,6 +324,7 @@ class Cia402Client:
             self._setpoint(nid, joint.scaling.to_counts(joint.hold_rad))
 
     def _reset_communication(self, nid: int) -> None:
+        self._handshakes.pop(nid, None)
         self._bootup[nid].clear()
         self.nodes[nid].nmt.send_command(codec.NMT_RESET_COMMUNICATION)
         if not self._bootup[nid].wait(self.BOOTUP_TIMEOUT):
@@ -498,6 +530,8 @@ class Cia402Client:
         return state_from_statusword(self._statusword(self._joint(name).node_id))
 
     def _drive_to(self, nid: int, target: State) -> None:
+        # Every controlword written here has bit 4 down: a handshake in flight is over.
+        self._handshakes.pop(nid, None)
         deadline = time.monotonic() + self.STATE_TIMEOUT
         while True:
             self.check()
@@ -527,11 +561,11 @@ class Cia402Client:
 
     def _enable(self, nid: int) -> None:
         self._seed_pdo_values(nid)
-        joint = self._by_id[nid]
-        low, high = joint.limits_counts
-        # Whatever is in the target slot travels with every controlword: keep it where the
-        # joint is (clamped, so nothing outside the limits ever goes on the wire).
-        self._stage_target(nid, min(max(self._position_counts(nid), low), high))
+        # Whatever is in the target slot travels with every controlword over PDO, but only a
+        # rising bit 4 makes it a set-point, and none goes with these. It is where the joint
+        # stands, as it stands: the one value that cannot move the joint, even a joint that
+        # overshot a limit by a count (limits are refused or clipped above, not here).
+        self._stage_target(nid, self._position_counts(nid))
         self._drive_to(nid, State.OPERATION_ENABLED)
 
     def enable(self, names: Iterable[str] | None = None) -> None:
@@ -561,6 +595,7 @@ class Cia402Client:
     def quick_stop_all(self) -> None:
         """The emergency path, which never raises: quick stop to every drive, then wait at most
         ``QUICK_STOP_WAIT`` until every drive still heard from reports it is stopping or off."""
+        self._handshakes.clear()  # the quick-stop controlword has bit 4 down
         for nid in self.nodes:
             try:
                 self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
@@ -582,6 +617,7 @@ class Cia402Client:
         """Quick stop every named drive first, then wait for each to be stopping or off."""
         ids = self._ids(names)
         for nid in ids:
+            self._handshakes.pop(nid, None)
             self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
         stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
         for nid in ids:
@@ -629,34 +665,105 @@ class Cia402Client:
         joint = self._joint(name)
         if not math.isfinite(rad):
             raise Cia402CommandError(joint.node_id, f"joint {name}: target {rad!r} is not finite")
-        low, high = joint.limits_rad
-        if not low <= rad <= high:
-            raise Cia402CommandError(joint.node_id, f"joint {name}: target {rad:.4f} rad "
-                                                    f"outside [{low:.4f}, {high:.4f}]")
-        return joint.scaling.to_counts(rad)
+        counts = joint.scaling.to_counts(rad)
+        low, high = joint.limits_counts
+        # Compared in counts, the drive's own units: 0x607D holds these very counts and the
+        # conversion rounds monotonically, so a target clipped to a limit in radians lands on
+        # that limit's count and is never refused for a float round trip.
+        if not low <= counts <= high:
+            low_rad, high_rad = sorted(joint.limits_rad)
+            raise Cia402LimitError(joint.node_id, f"joint {name}: target {rad:.6f} rad ({counts} counts) "
+                                                  f"outside the software limits [{low_rad:.6f}, {high_rad:.6f}] "
+                                                  f"rad ([{low}, {high}] counts, 0x607D)")
+        return counts
 
     def command(self, name: str, rad: float) -> int:
-        """Send a set-point (non-blocking past its acknowledge); returns the counts sent."""
+        """Send a set-point and wait for the drive's acknowledge; returns the counts sent."""
+        counts = self._commanded(name, rad)
+        self._setpoint(self._joint(name).node_id, counts)
+        return counts
+
+    def send_setpoint(self, name: str, rad: float) -> int:
+        """Start a set-point without waiting (see the module doc): staged and bit 4 raised, or,
+        while the drive has not acknowledged the previous one, queued behind it (the latest
+        queued wins). ``poll_setpoints()`` finishes it. Returns the counts."""
+        counts = self._commanded(name, rad)
+        self._post(self._joint(name).node_id, counts)
+        return counts
+
+    def hold(self, name: str, rad: float) -> None:
+        """A set-point for a held joint (which `command` refuses), acknowledged before return."""
+        self._setpoint(self._joint(name).node_id, self.target_counts(name, rad))
+
+    def poll_setpoints(self) -> None:
+        """Move every handshake in flight on from the drives' last statusword, never waiting:
+        an acknowledge lowers bit 4 and sends the queued set-point, if any; a handshake older
+        than ``SETPOINT_ACK_TIMEOUT`` is ended and reported (``check()`` raises it)."""
+        for nid in list(self._handshakes):
+            self._advance(nid)
+
+    @property
+    def setpoint_handshakes(self) -> dict[str, SetpointHandshake]:
+        """The handshakes in flight, by joint name (copies)."""
+        return {self._by_id[nid].name: SetpointHandshake(h.counts, h.raised_at, h.queued)
+                for nid, h in self._handshakes.items()}
+
+    def _commanded(self, name: str, rad: float) -> int:
         self.check()
         joint = self._joint(name)
         if not joint.commanded:
             raise Cia402CommandError(joint.node_id, f"joint {name} is held, not commanded")
-        counts = self.target_counts(name, rad)
-        self._setpoint(joint.node_id, counts)
-        return counts
+        return self.target_counts(name, rad)
 
-    def hold(self, name: str, rad: float) -> None:
-        """A set-point for a held joint (which `command` refuses)."""
-        self._setpoint(self._joint(name).node_id, self.target_counts(name, rad))
+    def _post(self, nid: int, counts: int) -> None:
+        if nid in self._handshakes:
+            self._advance(nid)  # it may have been acknowledged since the last look
+        pending = self._handshakes.get(nid)
+        if pending is None:
+            self._raise_setpoint(nid, counts)
+        else:
+            pending.queued = counts
+
+    def _raise_setpoint(self, nid: int, counts: int) -> None:
+        self._stage_target(nid, counts)
+        # Bit 4 was lowered by the frame before (a handshake's end or a state command), so
+        # this is a rising edge for the drive: CAN keeps one sender's frames in order.
+        self._write_controlword(nid, CW_ENABLED | CW_NEW_SETPOINT)
+        self._handshakes[nid] = SetpointHandshake(counts, time.monotonic())
+
+    def _advance(self, nid: int) -> None:
+        pending = self._handshakes[nid]
+        if self._statusword(nid) & SW_SETPOINT_ACK:
+            del self._handshakes[nid]
+            self._write_controlword(nid, CW_ENABLED)
+            if pending.queued is not None:
+                self._raise_setpoint(nid, pending.queued)
+            return
+        waited = time.monotonic() - pending.raised_at
+        if waited > self.SETPOINT_ACK_TIMEOUT:
+            del self._handshakes[nid]
+            self._write_controlword(nid, CW_ENABLED)  # ends the handshake either way
+            self._report(Cia402TimeoutError(
+                nid, f"no set-point acknowledge within {self.SETPOINT_ACK_TIMEOUT} s (waited "
+                     f"{waited:.3f} s for target {pending.counts} counts)"))
 
     def _setpoint(self, nid: int, counts: int) -> None:
-        self._stage_target(nid, counts)
-        self._write_controlword(nid, CW_ENABLED | CW_NEW_SETPOINT)
+        """The blocking handshake: `_post`, then poll until the drive has acknowledged."""
+        self._post(nid, counts)
+
+        def acknowledged() -> bool:
+            if nid in self._handshakes:
+                self._advance(nid)
+                self.check()  # a timeout _advance has just reported ends the wait here
+            return nid not in self._handshakes
         try:
-            self._wait(nid, lambda: bool(self._statusword(nid) & SW_SETPOINT_ACK),
-                       self.SETPOINT_ACK_TIMEOUT, "set-point acknowledge")
-        finally:
-            self._write_controlword(nid, CW_ENABLED)  # ends the handshake either way
+            # Queued behind a handshake in flight, this one may take two acknowledges.
+            self._wait(nid, acknowledged, 2 * self.SETPOINT_ACK_TIMEOUT + self.POLL_INTERVAL,
+                       "set-point acknowledge")
+        except Cia402Error:
+            if self._handshakes.pop(nid, None) is not None:
+                self._write_controlword(nid, CW_ENABLED)  # ends the handshake either way
+            raise
 
     def wait_reached(self, names: Iterable[str], timeout: float) -> None:
         for nid in self._ids(names):

@@ -25,6 +25,11 @@ class Cia402CommandError(Cia402Error, ValueError):
     """A command was refused before it reached the wire (outside limits, not finite, held joint)."""
 
 
+class Cia402LimitError(Cia402CommandError):
+    """A target outside the joint's software position limits (0x607D), refused, never clipped:
+    clipping belongs to whoever chose the target."""
+
+
 class Cia402FrameError(Cia402Error):
     """A received CAN frame could not be decoded (wrong length, unknown content)."""
 

@@ -70,7 +70,9 @@ class DynamixelClient:
     """Talks Protocol 2.0 to a chain of servos on one serial port.
 
     `timeout_s` and `retries` are class attributes so tests (and slow bridges) can change
-    them for every client at once; instances may override them in the constructor.
+    them for every client at once; instances may override them in the constructor. Every
+    request also takes `retries=` for that one call (a stop that must not wait out a dead
+    line asks for none), which leaves the client's own setting alone.
     """
 
     timeout_s: ClassVar[float] = 0.1
@@ -110,8 +112,8 @@ class DynamixelClient:
 
     # --- instructions ------------------------------------------------------------------------
 
-    def ping(self, device_id: int) -> PingResult:
-        reply = self._request(protocol.ping(device_id), [device_id], 3)[device_id]
+    def ping(self, device_id: int, *, retries: int | None = None) -> PingResult:
+        reply = self._request(protocol.ping(device_id), [device_id], 3, retries=retries)[device_id]
         model_number, firmware = struct.unpack("<HB", reply.params)
         return PingResult(device_id, model_number, firmware)
 
@@ -134,12 +136,13 @@ class DynamixelClient:
                 self.stats.count(error)  # one garbled answer must not hide the others
         return dict(sorted(found.items()))
 
-    def read(self, device_id: int, address: int, length: int, *, allow_alert: bool = False) -> bytes:
+    def read(self, device_id: int, address: int, length: int, *, allow_alert: bool = False,
+             retries: int | None = None) -> bytes:
         packet = protocol.read(device_id, address, length)
-        return self._request(packet, [device_id], length, allow_alert=allow_alert)[device_id].params
+        return self._request(packet, [device_id], length, allow_alert=allow_alert, retries=retries)[device_id].params
 
-    def write(self, device_id: int, address: int, data: bytes) -> None:
-        self._request(protocol.write(device_id, address, data), [device_id], None)
+    def write(self, device_id: int, address: int, data: bytes, *, retries: int | None = None) -> None:
+        self._request(protocol.write(device_id, address, data), [device_id], None, retries=retries)
 
     def reboot(self, device_id: int) -> None:
         # A reboot is how a servo's hardware error is cleared, so its reply may carry the alert.
@@ -150,24 +153,27 @@ class DynamixelClient:
         self.stats.requests += 1
         self._send(protocol.sync_write(address, length, data_by_id))
 
-    def sync_read(self, ids: Iterable[int], address: int, length: int) -> dict[int, bytes]:
+    def sync_read(self, ids: Iterable[int], address: int, length: int, *,
+                  retries: int | None = None) -> dict[int, bytes]:
         ids = list(ids)
-        replies = self._request(protocol.sync_read(ids, address, length), ids, length, in_order=True)
+        replies = self._request(protocol.sync_read(ids, address, length), ids, length, in_order=True,
+                                retries=retries)
         return {device_id: replies[device_id].params for device_id in ids}
 
     # --- registers by name -------------------------------------------------------------------
 
-    def read_register(self, device_id: int, name: str) -> int:
+    def read_register(self, device_id: int, name: str, *, retries: int | None = None) -> int:
         reg = self.spec.table[name]
-        return reg.decode(self.read(device_id, reg.address, reg.size))
+        return reg.decode(self.read(device_id, reg.address, reg.size, retries=retries))
 
-    def write_register(self, device_id: int, name: str, value: int) -> None:
+    def write_register(self, device_id: int, name: str, value: int, *, retries: int | None = None) -> None:
         reg = self.spec.table[name]
-        self.write(device_id, reg.address, reg.encode(value))
+        self.write(device_id, reg.address, reg.encode(value), retries=retries)
 
-    def sync_read_register(self, name: str, ids: Iterable[int]) -> dict[int, int]:
+    def sync_read_register(self, name: str, ids: Iterable[int], *,
+                           retries: int | None = None) -> dict[int, int]:
         reg = self.spec.table[name]
-        raw = self.sync_read(ids, reg.address, reg.size)
+        raw = self.sync_read(ids, reg.address, reg.size, retries=retries)
         return {device_id: reg.decode(data) for device_id, data in raw.items()}
 
     def sync_write_register(self, name: str, values: Mapping[int, int]) -> None:
@@ -176,8 +182,8 @@ class DynamixelClient:
 
     # --- helpers -----------------------------------------------------------------------------
 
-    def set_torque(self, device_id: int, enabled: bool) -> None:
-        self.write_register(device_id, "torque_enable", int(enabled))
+    def set_torque(self, device_id: int, enabled: bool, *, retries: int | None = None) -> None:
+        self.write_register(device_id, "torque_enable", int(enabled), retries=retries)
 
     def set_position_mode(self, device_id: int) -> None:
         """Position control mode (EEPROM: the servo refuses it while torque is on)."""
@@ -207,11 +213,16 @@ class DynamixelClient:
 
     def _request(
         self, frame: bytes, ids: list[int], length: int | None, *, allow_alert: bool = False,
-        in_order: bool = False,
+        in_order: bool = False, retries: int | None = None,
     ) -> dict[int, StatusPacket]:
+        """One request and its replies, retried `retries` times (the client's `retries` when
+        None) on what a retry may cure."""
+        retries = self.retries if retries is None else retries
+        if retries < 0:
+            raise ValueError(f"retries must be >= 0, got {retries}")
         self.stats.requests += 1
         kept: dict[int, StatusPacket] = {}  # a sync read's replies from its failed attempts
-        for attempt in range(self.retries + 1):
+        for attempt in range(retries + 1):
             pending = _Pending(ids, length, in_order)
             try:
                 replies = self._exchange(frame, pending)
@@ -226,7 +237,7 @@ class DynamixelClient:
                         replies = {i: kept[i] for i in ids}
                         break
                 retriable = isinstance(error, TransientError) or (isinstance(error, StatusError) and error.transient)
-                if not retriable or attempt == self.retries:
+                if not retriable or attempt == retries:
                     self.stats.failures += 1
                     raise
                 self.stats.retries += 1

@@ -11,13 +11,28 @@ four are held at their hold positions. The host side is `firmware_iface.cia402.C
   joints: hold +- held_margin), a second safety layer under `hal.safety.SafeArm`. The power
   stages stay off (SWITCH ON DISABLED).
 * activate: held joints checked, then every drive to OPERATION ENABLED with its target staged
-  at its measured position (nothing jumps); held drives get their hold set-point.
+  at its measured position (nothing jumps); held drives get their hold set-point, the active
+  ones the activation hold (the safety layer's clipped measured position). Activation may
+  block on the drives' handshakes; a write never does.
 * `_stop` is a CiA 402 QUICK STOP (controlword 0x0002), not "target := actual": the drive
   brakes on its own quick-stop deceleration and stays in QUICK STOP ACTIVE, holding, without
   needing a fresh position read (which a bus fault may make impossible or stale) and without
   the profile generator swinging back to a read-out taken while still moving. A command after
-  a stop (no fault latched) re-enables the drives from where they stand.
+  a stop is refused (`hal.errors.NotEnabledError`) until `enable()` or `activate()` switches
+  the drives on again from where they stand: a write never changes a drive's state.
 * close: quick stop, power stages off (SWITCH ON DISABLED), network disconnected.
+
+Writes do not block. `_write_positions` refuses a target outside a joint's limits
+(`hal.errors.UnsafeCommandError`: the safety layer above clips, nothing here does), then per
+drive starts the profile-position set-point handshake, `Cia402Client.send_setpoint`: target
+staged, new-set-point bit (controlword bit 4) raised, and back. Each drive's handshake is a
+small state machine (`firmware_iface.cia402.client.SetpointHandshake`) that `poll()` moves on
+from the statusword the drive last sent in its TPDO, never waiting; every `read()` and every
+write polls first. Acknowledge seen (statusword bit 12): the bit is lowered, and a newer
+set-point written while the drive had not yet acknowledged (only the latest is kept, "latest
+wins") goes out then. No acknowledge within `SETPOINT_ACK_TIMEOUT` (0.5 s by default): the
+handshake is ended and the next read or write raises a DeviceFault naming the node, the arm
+stopped. A set-point equal to the last one sent is not sent again.
 
 Every error the client raises (EMCY, heartbeat lost or NMT change, drive FAULT, SDO timeouts
 past their retries, CAN send errors such as bus-off) becomes `hal.errors.DeviceFault` naming
@@ -38,7 +53,7 @@ from firmware_iface.cia402 import Cia402Client, Cia402Error, JointScaling, Joint
 from hal.arm import Arm
 from hal.clock import Clock
 from hal.config_schema import ConfigError
-from hal.errors import DeviceFault, HeldJointError, LifecycleError
+from hal.errors import DeviceFault, HeldJointError, LifecycleError, NotEnabledError, UnsafeCommandError
 from hal.spec import ArmSpec
 
 
@@ -190,6 +205,7 @@ class Cia402Arm(Arm):
 
     def _on_activate(self) -> None:
         positions, held = self._read_positions()
+        start = self._activation_target(positions)
         for name, hold in self.spec.held.items():
             if abs(held[name] - hold) > self.held_margin:
                 nid = self.node_ids[self.all_names.index(name)]
@@ -208,7 +224,7 @@ class Cia402Arm(Arm):
                 client.hold(name, self.spec.held[name])
         self._stopped = False
         self._enabled = True
-        self._write_positions(positions)
+        self._write_positions(start)
 
     def _on_deactivate(self) -> None:
         self._stop()
@@ -227,31 +243,53 @@ class Cia402Arm(Arm):
 
     def _read_positions(self) -> tuple[np.ndarray, dict[str, float]]:
         client = self._require_client()
+        self.poll()
         with self._faults("read of position actual (0x6064)"):
             rad = client.read()
         active = np.array([rad[name] for name in self.spec.joint_names])
         return active, {name: rad[name] for name in self.held_names}
 
+    def poll(self) -> None:
+        """Move the drives' set-point handshakes on without waiting (see the module doc); a
+        timeout or a failed send is a DeviceFault naming the node."""
+        client = self._require_client()
+        with self._faults("set-point handshake (0x6040 bit 4, 0x6041 bit 12)"):
+            client.poll_setpoints()
+
     def _write_positions(self, positions: np.ndarray) -> None:
         if self._fault is not None:
             raise DeviceFault(self.device_name,
                               f"stopped after a fault, reactivate first: {self._fault.message}")
-        client = self._require_client()
         if self._stopped:
-            self._sent.clear()
-            with self._faults("re-enable after a quick stop"):
-                client.enable(self.spec.joint_names)
-            self._stopped = False
-        for joint, q in zip(self.joints, np.asarray(positions, dtype=float)):
-            low, high = joint.limits_rad
-            rad = min(max(float(q), low), high)
-            counts = joint.scaling.to_counts(rad)
+            raise NotEnabledError(self.device_name, f"the drives on {self.bus_name} are stopped (quick stop "
+                                                    "or switched off); enable() or activate() first")
+        client = self._require_client()
+        targets = [(joint, float(q), self._target_counts(joint, float(q)))
+                   for joint, q in zip(self.joints, np.asarray(positions, dtype=float))]
+        self.poll()
+        for joint, rad, counts in targets:
             with self._faults("set-point to target position (0x607A)", joint.node_id):
                 if self._sent.get(joint.node_id) == counts:
                     client.check()  # the same set-point again: only look for news
                     continue
-                client.command(joint.name, rad)
+                client.send_setpoint(joint.name, rad)
             self._sent[joint.node_id] = counts
+
+    def _target_counts(self, joint: JointSpec, rad: float) -> int:
+        """The target in counts, refused outside the joint's limits before anything is sent."""
+        counts = joint.scaling.to_counts(rad)
+        low, high = joint.limits_counts
+        # Compared in counts, the drive's units: the limits are these very counts and the
+        # conversion rounds monotonically, so a target the safety layer clipped to a limit
+        # lands on the limit's count instead of being refused for a float round trip.
+        if not low <= counts <= high:
+            low_rad, high_rad = joint.limits_rad
+            raise UnsafeCommandError(
+                self.device_name,
+                f"{joint.name} (node {joint.node_id}) target {math.degrees(rad):.4f} deg outside its limits "
+                f"[{math.degrees(low_rad):.4f}, {math.degrees(high_rad):.4f}] deg; refused, not clipped "
+                "(the safety layer clips)")
+        return counts
 
     def _stop(self) -> None:
         """Quick stop of every drive (see the module doc). Never raises."""

@@ -6,17 +6,25 @@ active goals. The calibrated limits are also written into each servo's own min/m
 limit registers at configuration (torque off), so the servo refuses to go outside them even
 if the host misbehaves: a second safety layer under `hal.safety.SafeArm`.
 
+A goal outside the calibrated limits is refused (`hal.errors.UnsafeCommandError`), never
+clamped: the safety layer above is what clips. Only the float round trip is absorbed: the
+servo's limit registers are the calibrated limits rounded inward to whole ticks, so a goal
+the safety layer clipped to a limit may round to one tick past the register; it is sent as
+the register's tick. Anything farther out is refused.
+
 Every error of the line or of a servo that survives the client's retries becomes a
 `hal.errors.DeviceFault` naming the port, the servo id and what happened, after the arm has
 been stopped (goal := last known present position; a servo with a hardware alert has already
-dropped its torque). Retried errors are counted in `stats`.
+dropped its torque). Retried errors are counted in `stats`. Calls that must not wait out a
+dead line (a stop, torque off on the way down, naming a silent servo) ask the client for no
+retries on that one call; the client's own setting is never changed.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from typing import Any, Iterator
 
@@ -40,7 +48,7 @@ from firmware_iface.dynamixel.control_table import hardware_error_names
 from hal.arm import Arm
 from hal.clock import Clock
 from hal.config_schema import ConfigError
-from hal.errors import DeviceFault, HeldJointError, LifecycleError
+from hal.errors import DeviceFault, HeldJointError, LifecycleError, UnsafeCommandError
 from hal.spec import ArmSpec
 
 
@@ -243,10 +251,11 @@ class DynamixelArm(Arm):
                 )
         self._fault = None
         self._stall.clear()
-        # Goals: the active joints where they are (nothing jumps), the held ones at their hold.
-        goals = self._active_goal_ticks(positions)
+        # Goals: the active joints where they are (or at the hold the safety layer passed, the
+        # same position clipped to its limits), so nothing jumps; the held ones at their hold.
+        goals = self._active_goal_ticks(self._activation_target(positions))
         for cal, name in zip(self.calibration[len(self.active_ids) :], self.held_names):
-            goals[cal.id] = self._clamp(cal.id, cal.to_ticks(self.spec.held[name]))
+            goals[cal.id] = self._goal_ticks(cal, name, self.spec.held[name])
         self._sync_write_goals(goals)
         self.enable_on_activate()
 
@@ -296,14 +305,11 @@ class DynamixelArm(Arm):
         self.counters.stops += 1
         if self.client is None:
             return
-        saved, self.client.retries = self.client.retries, 0  # a stop must not wait out a dead line
-        try:
-            self._present.update(self.client.sync_read_register("present_position", self.active_ids))
-        except (DynamixelError, serial.SerialException, OSError):
-            pass  # hold where the arm was last seen
-        finally:
-            self.client.retries = saved
-        goals = {i: self._clamp(i, self._present[i]) for i in self.active_ids if i in self._present}
+        # No retries: a stop must not wait out a dead line; without a reply, hold where the arm
+        # was last seen.
+        with suppress(DynamixelError, serial.SerialException, OSError):
+            self._present.update(self.client.sync_read_register("present_position", self.active_ids, retries=0))
+        goals = {i: self._hold_ticks(i, self._present[i]) for i in self.active_ids if i in self._present}
         try:
             if goals:
                 self.client.sync_write_register("goal_position", goals)
@@ -342,14 +348,37 @@ class DynamixelArm(Arm):
             )
         return min_ticks, max_ticks
 
-    def _clamp(self, device_id: int, ticks: float) -> int:
+    def _hold_ticks(self, device_id: int, present: int) -> int:
+        """The goal that holds a servo where it stands. Not a commanded target: a servo that
+        overshot its limit register stands outside it, and a goal there would be refused by
+        the servo (which would then keep moving to its old goal), so it holds at the limit."""
         low, high = self.limit_ticks[device_id]
-        return int(min(max(round(ticks), low), high))
+        return min(max(present, low), high)
+
+    def _goal_ticks(self, cal: JointCalibration, name: str, radians: float) -> int:
+        """The goal register value for `radians`, refused outside the servo's limits.
+
+        Compared in ticks with a tolerance of one: the limit registers are the calibrated
+        limits rounded inward, so a goal the safety layer clipped to a limit can round to one
+        tick past its register; it goes to the register's tick. Farther is a real overrun.
+        """
+        ticks = round(cal.to_ticks(radians))
+        low, high = self.limit_ticks[cal.id]
+        if not low - 1 <= ticks <= high + 1:
+            lo_rad, hi_rad = sorted((cal.to_radians(low), cal.to_radians(high)))
+            raise UnsafeCommandError(
+                self.device_name,
+                f"{name} (servo id {cal.id}) goal {math.degrees(radians):.4f} deg = {ticks} ticks outside "
+                f"its limits [{low}, {high}] ticks ([{math.degrees(lo_rad):.4f}, {math.degrees(hi_rad):.4f}] "
+                "deg); refused, not clamped (the safety layer clips)",
+            )
+        return min(max(ticks, low), high)
 
     def _active_goal_ticks(self, positions: np.ndarray) -> dict[int, int]:
+        # Every goal is checked before any is sent: a refusal sends nothing.
         return {
-            cal.id: self._clamp(cal.id, cal.to_ticks(float(q)))
-            for cal, q in zip(self.calibration, np.asarray(positions, dtype=float))
+            cal.id: self._goal_ticks(cal, name, float(q))
+            for cal, name, q in zip(self.calibration, self.spec.joint_names, np.asarray(positions, dtype=float))
         }
 
     def _sync_write_goals(self, goals: dict[int, int]) -> None:
@@ -363,21 +392,16 @@ class DynamixelArm(Arm):
     def _torque(self, enabled: bool, *, strict: bool) -> None:
         if self.client is None:
             return
-        saved = self.client.retries
-        if not strict:
-            self.client.retries = 0  # best effort on the way down: never wait out a dead line
-        try:
-            for device_id in self.ids:
-                try:
-                    # Best effort (on the way down) is neither a stop nor a fault to count.
-                    with self._faults(device_id, f"torque {'on' if enabled else 'off'}", stop=enabled,
-                                      count=strict):
-                        self.client.set_torque(device_id, enabled)
-                except DeviceFault:
-                    if strict:
-                        raise
-        finally:
-            self.client.retries = saved
+        retries = None if strict else 0  # best effort on the way down: never wait out a dead line
+        for device_id in self.ids:
+            try:
+                # Best effort (on the way down) is neither a stop nor a fault to count.
+                with self._faults(device_id, f"torque {'on' if enabled else 'off'}", stop=enabled,
+                                  count=strict, retries=retries):
+                    self.client.set_torque(device_id, enabled, retries=retries)
+            except DeviceFault:
+                if strict:
+                    raise
 
     def _check_hardware_error(self, device_id: int) -> None:
         client = self._require_client()
@@ -444,18 +468,14 @@ class DynamixelArm(Arm):
     def _silent_ids(self, ids: Sequence[int]) -> list[int]:
         """Which of `ids` do not answer a single read: names the servo behind a sync-read timeout."""
         client = self._require_client()
-        saved, client.retries = client.retries, 0
         silent = []
-        try:
-            for device_id in ids:
-                try:
-                    client.read_register(device_id, "present_position")
-                except ResponseTimeout:
-                    silent.append(device_id)
-                except (DynamixelError, serial.SerialException, OSError):
-                    pass
-        finally:
-            client.retries = saved
+        for device_id in ids:
+            try:
+                client.read_register(device_id, "present_position", retries=0)  # only asking who answers
+            except ResponseTimeout:
+                silent.append(device_id)
+            except (DynamixelError, serial.SerialException, OSError):
+                pass
         return silent
 
     def _raise_fault(self, device_id: int | str | None, what: str, cause: BaseException | None = None,
@@ -475,16 +495,17 @@ class DynamixelArm(Arm):
 
     @contextmanager
     def _faults(self, device_id: int | None, action: str, *, ids: Sequence[int] | None = None,
-                stop: bool = True, count: bool = True) -> Iterator[None]:
-        """Turn what the client raises (after its retries) into DeviceFault, arm stopped."""
+                stop: bool = True, count: bool = True, retries: int | None = None) -> Iterator[None]:
+        """Turn what the client raises (after its retries, `retries` when the call asked for
+        its own) into DeviceFault, arm stopped."""
         try:
             yield
         except (DynamixelError, serial.SerialException, OSError) as exc:
-            who, what = self._describe(exc, device_id, action, ids if count else None)
+            who, what = self._describe(exc, device_id, action, ids if count else None, retries)
             self._raise_fault(who, what, exc, stop=stop, count=count)
 
     def _describe(self, exc: BaseException, device_id: int | None, action: str,
-                  ids: Sequence[int] | None) -> tuple[int | str | None, str]:
+                  ids: Sequence[int] | None, retries: int | None = None) -> tuple[int | str | None, str]:
         """(the servo to blame, what happened) for an error the client gave up on."""
         if isinstance(exc, HardwareAlert):
             names = exc.names or (hardware_error_names(exc.hardware_error) if exc.hardware_error else ())
@@ -498,7 +519,8 @@ class DynamixelArm(Arm):
             if who is None and ids:
                 silent = self._silent_ids(ids)
                 who = silent[0] if len(silent) == 1 else f"ids {silent or list(ids)}"
-            retries = self._require_client().retries
+            if retries is None:
+                retries = self._require_client().retries
             return who, f"no reply to {action} within {exc.timeout_s * 1000:.0f} ms after {retries} retries"
         if isinstance(exc, ChecksumError):
             return device_id, f"checksum error during {action} after retries: {exc}"

@@ -162,7 +162,7 @@ class FileCamera(Camera):
             return None
         return self._imread(self._images[self._index])
 
-    def _grab(self) -> tuple[object, float]:
+    def _grab(self) -> tuple[np.ndarray, float]:
         if self._ended:
             raise DeviceFault(self.device_name, f"end of recording after {self._index} frames")
         image = self._next_image()

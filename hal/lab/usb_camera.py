@@ -7,12 +7,13 @@ device that gives another size is refused), auto exposure and auto white balance
 and the requested exposure and colour temperature set; then everything is read back, and
 `settings()` records what the device REALLY set, with the properties it ignored marked.
 
-A reader thread grabs continuously and keeps the newest frame with its timestamp and a
-sequence number, so `read_latest(max_age)` refuses a stale one and `read()` waits (with a
-timeout) for a frame not delivered before. When reads fail `fail_threshold` times in a row
-the device is taken as vanished: every read reports a `DeviceFault` naming it, and the
-reader thread retries opening it with exponential backoff (or call `reconnect()`), re-applying
-and re-reading the settings when it re-appears.
+A reader thread grabs continuously (`_grab`, one capture, is its step) and keeps the newest
+frame with its timestamp and sequence number; `hal.camera.Camera` owns the reads, through the
+template's `_next_frame` (wait, with a timeout, for a frame not delivered before) and `_latest`
+(the newest), so `read_latest(max_age)` refuses a stale one and `read()` waits. When reads
+fail `fail_threshold` times in a row the device is taken as vanished: every read reports a
+`DeviceFault` naming it, and the reader thread retries opening it with exponential backoff
+(or call `reconnect()`), re-applying and re-reading the settings when it re-appears.
 
 The VideoCapture factory is a constructor argument, so tests run all of this without
 hardware.
@@ -42,6 +43,14 @@ V4L2_EXPOSURE_MANUAL = 1
 V4L2_EXPOSURE_AUTO = 3
 
 CaptureFactory = Callable[..., Any]
+
+
+class _BadRead(DeviceFault):
+    """One capture that gave no usable image; the reader counts these toward a fault."""
+
+
+class _NoCapture(Exception):
+    """The capture was released under the reader (reconnect, close): no read was attempted."""
 
 
 def fourcc_code(text: str) -> int:
@@ -118,8 +127,6 @@ class UsbCamera(Camera):
         self._cap_lock = threading.RLock()  # serialises every call on the capture
         self._cond = threading.Condition()  # guards the fields below
         self._frame: Frame | None = None
-        self._seq = 0
-        self._delivered_seq = 0
         self._fault: DeviceFault | None = None
         self._settings: dict[str, Any] = {}
         self._resolved: str | int | None = None
@@ -272,11 +279,29 @@ class UsbCamera(Camera):
         }
 
     # ------------------------------------------------------------------ reader thread
+    def _grab(self) -> tuple[np.ndarray, float]:
+        """One capture from the device, the reader thread's step; `_BadRead` when it gives no
+        image of the configured size."""
+        with self._cap_lock:
+            cap = self._cap
+            if cap is None:
+                raise _NoCapture()
+            try:
+                ok, image = cap.read()
+            except Exception:  # noqa: BLE001 - a vanished device may raise from inside OpenCV
+                ok, image = False, None
+        stamp = self.clock.now()
+        good = (ok and isinstance(image, np.ndarray) and image.ndim == 3 and image.shape[2] == 3
+                and image.shape[:2] == (self.spec.height, self.spec.width))
+        if not good:
+            shape = getattr(image, "shape", None)
+            raise _BadRead(self.device_name, "no frame" if not ok or image is None else f"frames of shape {shape}")
+        return image, stamp
+
     def _reader(self) -> None:
         delay = self.backoff[0]
         while not self._stop.is_set():
-            cap = self._cap
-            if cap is None:
+            if self._cap is None:
                 if not self.auto_reconnect:
                     self._stop.wait(0.05)
                     continue
@@ -292,41 +317,33 @@ class UsbCamera(Camera):
                     self._stop.wait(delay)
                     delay = min(delay * 2.0, self.backoff[1])
                 continue
-            with self._cap_lock:
-                if self._cap is not cap:
-                    continue
-                try:
-                    ok, image = cap.read()
-                except Exception:  # noqa: BLE001 - a vanished device may raise from inside OpenCV
-                    ok, image = False, None
-            stamp = self.clock.now()
-            good = (ok and isinstance(image, np.ndarray) and image.ndim == 3 and image.shape[2] == 3
-                    and image.shape[:2] == (self.spec.height, self.spec.width))
-            if good:
-                with self._cond:
-                    self._fails = 0
-                    self._seq += 1
-                    self._frame = Frame(image, stamp, self._seq)
-                    self._cond.notify_all()
+            try:
+                image, stamp = self._grab()
+            except _NoCapture:
                 continue
-            with self._cond:
-                self._fails += 1
-                failed = self._fails >= self.fail_threshold
+            except _BadRead as bad:
+                with self._cond:
+                    self._fails += 1
+                    failed = self._fails >= self.fail_threshold
+                    if failed:
+                        self._fault = DeviceFault(
+                            self.device_name,
+                            f"{bad.message} in {self._fails} reads in a row from {self._resolved}: "
+                            "device vanished or stalled"
+                            + ("; retrying to reconnect" if self.auto_reconnect else ""),
+                        )
+                        self._cond.notify_all()
                 if failed:
-                    shape = getattr(image, "shape", None)
-                    what = "no frame" if not ok or image is None else f"frames of shape {shape}"
-                    self._fault = DeviceFault(
-                        self.device_name,
-                        f"{what} in {self._fails} reads in a row from {self._resolved}: "
-                        "device vanished or stalled"
-                        + ("; retrying to reconnect" if self.auto_reconnect else ""),
-                    )
-                    self._cond.notify_all()
-            if failed:
-                self._release()
-                delay = self.backoff[0]
-            else:
-                self._stop.wait(0.005)
+                    self._release()
+                    delay = self.backoff[0]
+                else:
+                    self._stop.wait(0.005)
+                continue
+            frame = self._number(image, stamp)
+            with self._cond:
+                self._fails = 0
+                self._frame = frame
+                self._cond.notify_all()
 
     def _start_reader(self) -> None:
         if self._thread is not None and self._thread.is_alive():
@@ -382,15 +399,15 @@ class UsbCamera(Camera):
         return self._cap is not None and self._fault is None
 
     # ------------------------------------------------------------------ frames
-    def _wait_new(self) -> Frame:
+    def _next_frame(self, after: int) -> Frame:
+        """The reader's first frame numbered above `after`, waited for up to `read_timeout`."""
         deadline = self.clock.now() + self.read_timeout
         with self._cond:
             while True:
                 if self._fault is not None:
                     raise DeviceFault(self._fault.device, self._fault.message)
                 frame = self._frame
-                if frame is not None and frame.sequence > self._delivered_seq:
-                    self._delivered_seq = frame.sequence
+                if frame is not None and frame.sequence > after:
                     return frame
                 left = deadline - self.clock.now()
                 if left <= 0:
@@ -402,30 +419,17 @@ class UsbCamera(Camera):
                     )
                 self._cond.wait(min(left, 0.05))
 
-    def _grab(self) -> tuple[object, float]:
-        frame = self._wait_new()
-        return frame.image, frame.timestamp
-
-    def read(self) -> Frame:
-        """The next frame not delivered before, with the device's own sequence number."""
-        self.require(LifecycleState.INACTIVE, LifecycleState.ACTIVE, action="read a frame")
-        return self._wait_new()
-
     def _latest(self) -> Frame | None:
-        self.require(LifecycleState.INACTIVE, LifecycleState.ACTIVE, action="read a frame")
         with self._cond:
             if self._fault is not None:
                 raise DeviceFault(self._fault.device, self._fault.message)
-            frame = self._frame
-            if frame is not None:
-                self._delivered_seq = max(self._delivered_seq, frame.sequence)
-            return frame
+            return self._frame
 
     def settings(self) -> dict[str, object]:
         with self._cond:
             out = dict(self._settings)
             out["reconnects"] = self._reconnects
-            out["frames"] = self._seq
+            out["frames"] = self._sequence
             out["fault"] = str(self._fault) if self._fault else None
             out["last_open_error"] = self._last_open_error
         return out

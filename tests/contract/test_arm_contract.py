@@ -45,7 +45,7 @@ def test_activation_does_not_move_the_arm(robot):
     before = arm.read().positions
     arm.activate()
     assert np.allclose(arm.setpoint, before, atol=1e-9)
-    arm.arm.clock.sleep(0.3)
+    arm.clock.sleep(0.3)
     after = arm.read().positions
     assert np.all(np.abs(after - before) < math.radians(0.3)), np.degrees(after - before)
 
@@ -74,7 +74,7 @@ def test_targets_outside_limits_are_clipped_and_say_so(active_arm):
 def test_one_command_is_rate_limited_and_reports_it(active_arm):
     here = active_arm.read().positions
     far = np.array([lim.upper for lim in active_arm.limits])
-    active_arm.arm.clock.sleep(active_arm.safety.control_period)
+    active_arm.clock.sleep(active_arm.safety.control_period)
     result = active_arm.command(far)
     step = active_arm.safety.max_speed * active_arm.safety.control_period
     assert result.clipped and any("rate-limited" in r for r in result.reasons)
@@ -109,9 +109,9 @@ def test_estop_latches_until_reset_and_reactivation(active_arm):
 
 def test_watchdog_stops_a_stalled_motion(active_arm):
     far = np.array([lim.upper for lim in active_arm.limits])
-    active_arm.arm.clock.sleep(active_arm.safety.control_period)
+    active_arm.clock.sleep(active_arm.safety.control_period)
     active_arm.command(far)  # mid-motion: the set-point is still ramping
-    active_arm.arm.clock.sleep(active_arm.safety.watchdog_timeout * 1.5)
+    active_arm.clock.sleep(active_arm.safety.watchdog_timeout * 1.5)
     with pytest.raises(WatchdogError, match="watchdog"):
         active_arm.command(far)
     assert active_arm.trips == 1
@@ -122,7 +122,7 @@ def test_watchdog_stops_a_stalled_motion(active_arm):
 
 def test_an_idle_arm_does_not_trip_the_watchdog(active_arm):
     active_arm.move_to(active_arm.read().positions)
-    active_arm.arm.clock.sleep(active_arm.safety.watchdog_timeout * 2)
+    active_arm.clock.sleep(active_arm.safety.watchdog_timeout * 2)
     assert not active_arm.poll_watchdog()
     active_arm.command(active_arm.read().positions)
 
@@ -142,5 +142,18 @@ def test_held_joints_are_reported_and_stay_put(active_arm):
 
 def test_timestamps_advance(active_arm):
     first = active_arm.read().timestamp
-    active_arm.arm.clock.sleep(0.05)
+    active_arm.clock.sleep(0.05)
     assert active_arm.read().timestamp > first
+
+
+def test_below_the_safety_layer_nothing_clips(active_arm):
+    backend = active_arm.arm  # the backend's own Arm, under the safety layer
+    lim1, lim2 = active_arm.limits
+    for outside in ([lim1.upper + math.radians(1.0), lim2.lower + 0.1],
+                    [lim1.lower + 0.1, lim2.lower - math.radians(1.0)]):
+        with pytest.raises(UnsafeCommandError, match="outside"):
+            backend.command(np.array(outside))
+    # A target the safety layer clipped to a limit is that limit exactly: after the backend's
+    # unit conversion (radians to counts or ticks) it must still be accepted.
+    backend.command(np.array([lim1.upper, lim2.lower]))
+    backend.command(np.array([lim1.lower, lim2.upper]))

@@ -99,6 +99,25 @@ def test_every_reply_dropped_ends_in_timeout(client, faults):
     assert client.stats.retries == client.retries
 
 
+def test_retries_can_be_given_per_call_without_touching_the_clients_own(client, faults):
+    faults.drop_p = 1.0
+    with pytest.raises(ResponseTimeout):
+        client.read_register(4, "model_number", retries=0)
+    assert (client.stats.timeouts, client.stats.retries, client.stats.failures) == (1, 0, 1)
+    with pytest.raises(ResponseTimeout):
+        client.sync_read_register("present_position", IDS, retries=1)
+    assert client.stats.retries == 1
+    with pytest.raises(ResponseTimeout):
+        client.set_torque(4, False, retries=0)
+    assert client.stats.retries == 1
+    assert client.retries == 2  # the client's own setting is what a call without retries= gets
+    with pytest.raises(ResponseTimeout):
+        client.ping(4)
+    assert client.stats.retries == 1 + client.retries
+    with pytest.raises(ValueError, match="retries"):
+        client.ping(4, retries=-1)
+
+
 def test_corrupted_checksums_are_retried_then_typed(client, faults):
     faults.corrupt_p = 0.3
     for _ in range(20):

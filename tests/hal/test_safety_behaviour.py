@@ -84,3 +84,28 @@ def test_read_latest_refuses_a_frame_older_than_allowed():
     with pytest.raises(StaleFrameError, match=r"usb:test: newest frame #7 is 2.000 s old \(allowed 0.500 s\)"):
         camera.read_latest()
     assert camera.read_latest(max_age=3.0).sequence == 7
+
+
+def test_below_the_safety_layer_nothing_clips_a_target_outside_the_limits_is_refused(safe_arm):
+    _, mock = safe_arm
+    before = len(mock.received)
+    for target in ([math.radians(110.01), math.radians(120.0)], [math.radians(70.0), math.radians(59.0)]):
+        with pytest.raises(UnsafeCommandError, match="outside the limits"):
+            mock.command(np.array(target))
+    assert len(mock.received) == before
+    mock.command(np.array([lim.upper for lim in SPEC.limits]))  # a limit itself is inside
+    assert len(mock.received) == before + 1
+
+
+def test_a_joint_a_hair_past_its_limit_activates_held_at_the_limit():
+    # Inside the activation slack (arrival tolerance): the safety layer holds it at the limit,
+    # which the backend accepts; on its own the backend refuses to hold it out there.
+    arm, mock = make_safe_arm(start_deg=(110.2, 120.0))
+    arm.configure()
+    arm.activate()
+    assert np.allclose(mock.received[-1], np.radians([110.0, 120.0]))
+    bare = MockArm(SPEC, ManualClock(), start=np.radians([110.2, 120.0]))
+    bare.configure()
+    with pytest.raises(UnsafeCommandError, match=r"j1 target 110\.2000 deg outside the limits"):
+        bare.activate()
+    assert bare.state is LifecycleState.INACTIVE

@@ -34,7 +34,7 @@ def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
-    lines = [line for line in err.splitlines() if line.strip()]
+    lines = [line for line in err.splitlines() if line.startswith("pointing")]  # not the progress lines
     assert len(lines) == 1 and lines[0].startswith(f"pointing: stopped by {signal.Signals(signum).name} at tick ")
     assert f"pointing run --resume {run}" in lines[0]
     assert "Traceback" not in err and not (run / "metrics.json").exists()

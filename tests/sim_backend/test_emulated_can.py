@@ -53,3 +53,23 @@ def test_a_stuck_joint_becomes_a_device_fault_and_the_arm_stops():
 
 def test_a_short_can_emu_run_finishes(tmp_path):
     assert_short_run_finishes("can-emu", tmp_path)
+
+
+def test_a_set_point_queued_behind_an_unacknowledged_one_is_what_the_drives_move_to():
+    with _robot() as robot:
+        emulator, arm = robot.extras["emulator"], robot.extras["cia402"]
+        robot.arm.configure()
+        robot.arm.activate()
+        robot.arm.clock.sleep(0.01)
+        here = robot.arm.read().positions  # the activation's handshake ends here...
+        robot.arm.clock.sleep(0.01)  # ...and the drives' answer to that is in after a step
+        assert arm.client.setpoint_handshakes == {}
+        first, latest = here + np.radians([0.2, 0.0]), here + np.radians([0.4, 0.0])
+        with emulator.lock:  # the drives hear nothing until both set-points are written
+            arm.command(first)
+            arm.command(latest)
+        assert arm.client.setpoint_handshakes["j1"].queued is not None  # the write did not wait
+        robot.arm.clock.sleep(0.01)  # one step: the bridge sends the queued one before moving
+        assert emulator[1].target == arm.joints[0].scaling.to_counts(latest[0])
+        assert "j1" not in arm.client.setpoint_handshakes or \
+            arm.client.setpoint_handshakes["j1"].queued is None

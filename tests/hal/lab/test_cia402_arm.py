@@ -12,10 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_iface.cia402 import Cia402Emulator, JointScaling, State
+from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK
 from hal.lab.can_robot import Options, open_arm, open_robot
 from hal.lab.cia402_arm import Cia402Arm
 from hal.config_schema import ConfigError, validate
-from hal.errors import DeviceFault
+from hal.errors import DeviceFault, NotEnabledError, UnsafeCommandError
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec
@@ -237,3 +238,84 @@ def test_can_emu_identity_is_stable_across_runs():
             seen.append(robot.identity())
     assert seen[0] == seen[1] and seen[0]["arm.channel"] == "emulated" and seen[0]["backend"] == "can-emu"
     assert len({seen[0][f"arm.node{n}"] for n in IDS}) == 6  # six drives, six serial numbers
+
+
+def settled(arm) -> None:
+    """Until activation's handshakes are over and the drives' answer to their end is in: a
+    write then starts from a drive that shows no acknowledge (see the client's module doc)."""
+    assert wait_for_drive(lambda: not arm.client.setpoint_handshakes and not any(
+        node.tpdo_values[0x6041] & SW_SETPOINT_ACK for node in arm.client.nodes.values()), arm)
+
+
+def test_a_write_does_not_wait_for_the_acknowledge_and_a_silent_drive_is_named(active):
+    emulator, arm, safe, channel = active
+    settled(arm)
+    with emulator.lock:
+        emulator[2].mode = 0  # out of profile position mode: it will never acknowledge
+    started = time.monotonic()
+    arm.command(np.radians([70.0, 121.0]))  # below the safety layer: the write itself
+    assert time.monotonic() - started < arm.client.SETPOINT_ACK_TIMEOUT / 2
+    assert "j2" in arm.client.setpoint_handshakes  # in flight: the write did not wait for it
+    time.sleep(arm.client.SETPOINT_ACK_TIMEOUT * 1.2)
+    with pytest.raises(DeviceFault, match="acknowledge") as caught:
+        safe.read()
+    _names_node_and_bus(caught.value, 2, channel)
+    _stopped(emulator, but=0)
+
+
+def test_a_newer_set_point_waits_for_the_acknowledge_and_only_the_latest_goes_out(active):
+    emulator, arm, _, _ = active
+    settled(arm)
+    with emulator.lock:  # the drives hear nothing until the host has written all three
+        arm.command(np.radians([72.0, 120.0]))
+        arm.command(np.radians([73.0, 120.0]))
+        arm.command(np.radians([74.0, 120.0]))
+        assert arm.client.setpoint_handshakes["j1"].queued == SCALINGS[0].to_counts(math.radians(74.0))
+    assert wait_for_drive(lambda: emulator[1].target == SCALINGS[0].to_counts(math.radians(74.0)), arm)
+    sent = set(emulator[1].received_targets)
+    assert SCALINGS[0].to_counts(math.radians(73.0)) not in sent
+
+
+def wait_for_drive(predicate, arm, within_s: float = 1.0) -> bool:
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        arm.poll()
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+def test_a_write_after_a_stop_is_refused_and_never_re_enables_the_drives(active):
+    emulator, arm, safe, _ = active
+    here = safe.read().positions
+    arm.estop()  # the backend's quick stop, with no latch above it
+    assert all(emulator[n].state == State.QUICK_STOP_ACTIVE for n in IDS)
+    with pytest.raises(NotEnabledError, match="enable"):
+        arm.command(here)
+    assert all(emulator[n].state == State.QUICK_STOP_ACTIVE for n in IDS)
+    arm.enable()
+    assert all(emulator[n].state == State.OPERATION_ENABLED for n in IDS)
+    arm.command(here)
+
+
+def test_below_the_safety_layer_a_target_outside_the_limits_is_refused(active):
+    emulator, arm, _, _ = active
+    before = {n: list(emulator[n].received_targets) for n in IDS}
+    lim1, lim2 = SPEC.limits
+    for target in ([lim1.upper + math.radians(0.01), lim2.lower + 0.1],
+                   [lim1.lower + 0.1, lim2.lower - math.radians(1.0)]):
+        with pytest.raises(UnsafeCommandError, match="outside its limits"):
+            arm.command(np.array(target))
+    assert {n: list(emulator[n].received_targets) for n in IDS} == before  # nothing was sent
+    assert arm.fault is None  # a refusal is not a device fault
+
+
+def test_a_target_clipped_to_a_limit_is_not_refused_after_the_unit_conversion(active):
+    _, arm, _, _ = active
+    # J2 is mounted reversed with an offset: its upper limit is its lowest count.
+    for target in ([lim.upper for lim in SPEC.limits], [lim.lower for lim in SPEC.limits]):
+        arm.command(np.array(target))
+        for k, nid in enumerate(IDS[:2]):
+            assert arm._sent[nid] == SCALINGS[k].to_counts(target[k])
+            assert arm._sent[nid] in arm.limits_counts[nid]

@@ -14,7 +14,7 @@ from firmware_iface.dynamixel import MODELS, DynamixelChainEmulator, LineFaults
 from hal.clock import ManualClock
 from hal.config_schema import ConfigError, validate
 from hal.lab.dynamixel_arm import DynamixelArm
-from hal.errors import DeviceFault, EStopLatchedError, HalError
+from hal.errors import DeviceFault, EStopLatchedError, HalError, UnsafeCommandError
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.lab.serial_robot import DEFAULT_ZERO_OFFSETS, Options, open_arm, open_robot
@@ -373,3 +373,72 @@ def test_serial_emu_identity_is_stable_across_runs():
             seen.append(robot.identity())
             assert robot.extras["emulator"].port not in seen[-1].values()
     assert seen[0] == seen[1] and seen[0]["arm.port"] == "emulated" and seen[0]["backend"] == "serial-emu"
+
+
+def _goals_after(emulator, count: int, within_s: float = 1.0) -> list:
+    """The goal records beyond the first `count`, once the (reply-less) sync write is served."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline and len(emulator.goal_log) <= count:
+        time.sleep(0.005)
+    return emulator.goal_log[count:]
+
+
+def test_below_the_safety_layer_a_goal_outside_the_limits_is_refused(active):
+    emulator, arm, safe, _ = active
+    before = len(emulator.goal_log)
+    lim1, lim2 = SPEC.limits
+    for target in ([lim1.upper + math.radians(1.0), lim2.lower + 0.1],
+                   [lim1.lower + 0.1, lim2.upper + math.radians(1.0)],
+                   [lim1.lower - 0.5, lim2.lower - 0.5]):
+        with pytest.raises(UnsafeCommandError, match="outside its limits"):
+            arm.command(np.array(target))
+    safe.read()  # a round trip: any goal written would have been served by now
+    assert len(emulator.goal_log) == before  # nothing reached the wire
+    assert arm.fault is None and arm.counters.device_faults == 0  # a refusal is not a fault
+
+
+def test_a_goal_clipped_to_a_limit_lands_on_the_servos_limit_tick(active):
+    emulator, arm, _, _ = active
+    # J1's limits map to ticks 1365.3 and 2275.6: nearest ticks 1365 and 2276, one past the
+    # inward-rounded registers 1366 and 2275. A clipped target is sent as the register's tick.
+    assert calibrated_ticks(1) == (1366, 2275)
+    for target, expected in (([lim.lower for lim in SPEC.limits], (1366, 2730)),
+                             ([lim.upper for lim in SPEC.limits], (2275, 1365))):
+        count = len(emulator.goal_log)
+        arm.command(np.array(target))
+        records = _goals_after(emulator, count)
+        assert [(r.id, r.received) for r in records] == list(zip((1, 2), expected, strict=True))
+        assert all(r.applied == r.received for r in records)  # inside the servo's own limits
+
+
+def test_calls_that_must_not_wait_ask_for_no_retries_and_never_change_the_clients(monkeypatch):
+    import hal.lab.dynamixel_arm as dynamixel_arm
+    from firmware_iface.dynamixel import DynamixelClient
+
+    changes: list[int] = []
+
+    class WatchedClient(DynamixelClient):
+        def __setattr__(self, name, value):
+            if name == "retries" and "url" in self.__dict__:  # set after the constructor
+                changes.append(value)
+            super().__setattr__(name, value)
+
+    monkeypatch.setattr(dynamixel_arm, "DynamixelClient", WatchedClient)
+    clock = ManualClock()
+    emulator, arm = make(clock)
+    safe = SafeArm(arm, SAFETY)
+    try:
+        safe.configure()
+        safe.activate()
+        assert isinstance(arm.client, WatchedClient)
+        emulator.faults = DropNext(10**6)  # the line goes dead
+        stats = arm.stats
+        retries, timeouts = stats.retries, stats.timeouts
+        safe.estop()  # a stop: one sync read, not retried
+        assert (stats.retries, stats.timeouts) == (retries, timeouts + 1)
+        safe.reset_estop()  # deactivates: a stop again, then torque off, best effort, not retried
+        assert stats.retries == retries and stats.timeouts == timeouts + 2 + len(IDS)
+        assert arm.client.retries == 2 and changes == []
+    finally:
+        safe.close()
+        emulator.close()

@@ -370,3 +370,25 @@ def test_identity_tells_two_cameras_apart_and_needs_no_sysfs(tmp_path, monkeypat
     assert one["camera.serial"] != other["camera.serial"] and one["camera.by_id"] != other["camera.by_id"]
     _point_at(monkeypatch, tmp_path / "nowhere")
     assert UsbCamera(SPEC, "/dev/video9").identity() == {"camera": "usb", "camera.device": "/dev/video9"}
+
+
+def test_frames_come_from_the_template_grab_through_the_base_reads(video, monkeypatch):
+    grabs = []
+    original = UsbCamera._grab
+
+    def counted(self):
+        image, stamp = original(self)
+        grabs.append(stamp)
+        return image, stamp
+
+    monkeypatch.setattr(UsbCamera, "_grab", counted)
+    dev = FakeDevice(video)
+    cam = make(dev)
+    try:
+        frames = [cam.read() for _ in range(3)]
+        latest = cam.read_latest(max_age=0.2)
+        assert len(grabs) >= latest.sequence >= frames[-1].sequence >= 3
+        assert [f.timestamp for f in frames] == [grabs[f.sequence - 1] for f in frames]
+        assert cam.settings()["frames"] >= latest.sequence
+    finally:
+        cam.close()
