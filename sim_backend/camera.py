@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 import os
+
+import numpy as np
 
 from hal.camera import Camera
 from hal.errors import DeviceFault
 from sim_backend.clock import SimClock
 from sim_backend.world import SimWorld
-
 
 # Fault injection for drills and tests: the camera "is unplugged" after this many frames.
 # An environment variable, not a config key, so a run can be resumed without it.

@@ -32,17 +32,16 @@ from typing import Any
 
 import can
 import numpy as np
-from pydantic import Field
 
 from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock
-from hal.lab.can_robot import DriveOptions
 from hal.lab.cia402_arm import Cia402Arm
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 from sim_backend.backend import assemble
 from sim_backend.clock import SimClock
 from sim_backend.demonstrator import ScriptedDemonstrator
-from sim_backend.options import Options as SimOptions
+from sim_backend.options import DriveEmulatorOptions as EmulatorOptions
+from sim_backend.options import Options
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
@@ -50,23 +49,6 @@ __all__ = ["DriveBridge", "EmulatorOptions", "Options", "open_robot"]
 
 _channels = itertools.count()
 EMULATOR_TICK_S = 0.01  # the drives' motion and supervision step, s of simulated time
-
-
-class EmulatorOptions(DriveOptions):
-    sdo_timeout_s: float = Field(
-        0.05, gt=0.0, le=5.0,
-        description="wait for one SDO reply, s; the emulator answers in well under 1 ms (ours)"
-    )
-    sdo_drop_rate: float = Field(
-        0.0, ge=0.0, le=0.5,
-        description="share of SDO replies the drives drop (ours)"
-    )
-    sdo_delay_rate: float = Field(0.0, ge=0.0, le=0.5, description="share of SDO replies held back (ours)")
-    fault_seed: int = Field(0, ge=0, lt=2**31, description="seed of the drives' fault injection (ours)")
-
-
-class Options(SimOptions):
-    cia402: EmulatorOptions = EmulatorOptions()
 
 
 class _CountingBus:

@@ -21,39 +21,24 @@ Config: the `[sim]` section as for `sim`, plus `[sim.dynamixel]` (ids and calibr
 
 from __future__ import annotations
 
-
 from typing import Any
 
 import numpy as np
 import serial
-from pydantic import Field
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults
 from hal.lab.dynamixel_arm import DynamixelArm, JointCalibration
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
-from hal.lab.serial_robot import ChainOptions
 from sim_backend.backend import assemble
 from sim_backend.clock import SimClock
 from sim_backend.demonstrator import ScriptedDemonstrator
-from sim_backend.options import Options as SimOptions
+from sim_backend.options import ChainEmulatorOptions as EmulatorOptions
+from sim_backend.options import Options
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
 __all__ = ["EmulatorOptions", "Options", "ServoBridge", "open_robot"]
-
-
-class EmulatorOptions(ChainOptions):
-    timeout_s: float = Field(
-        0.05, gt=0.0, le=5.0, description="wait for a status packet, s; a pty answers in well under 1 ms (ours)"
-    )
-    drop_p: float = Field(0.0, ge=0.0, le=0.5, description="share of status replies the chain drops (ours)")
-    corrupt_p: float = Field(0.0, ge=0.0, le=0.5, description="share of replies with a broken CRC (ours)")
-    fault_seed: int = Field(0, ge=0, lt=2**32, description="seed of the line faults (ours)")
-
-
-class Options(SimOptions):
-    dynamixel: EmulatorOptions = EmulatorOptions()
 
 
 class _FrameCounter:

@@ -1,10 +1,44 @@
-"""The `[sim]` section of pointing.toml: what only the simulated world needs to know."""
+"""The `[sim]` section of pointing.toml: what only the simulated world needs to know.
+
+One model for the section, whichever simulated backend reads it: `[sim.dynamixel]` sets up
+the emulated servo chain of `serial-emu`, `[sim.cia402]` the emulated drives of `can-emu`,
+and each backend uses the sub-table that is its own. So `config --defaults` can print the
+whole section and a file with both sub-tables is valid for all three backends.
+"""
 
 from __future__ import annotations
 
 from pydantic import Field, field_validator
 
 from hal.config_schema import Strict, interval
+from hal.lab.can_robot import DriveOptions
+from hal.lab.serial_robot import ChainOptions
+
+
+class ChainEmulatorOptions(ChainOptions):
+    """`[sim.dynamixel]`: the emulated XM430 chain of `serial-emu`, and its line faults."""
+
+    timeout_s: float = Field(
+        0.05, gt=0.0, le=5.0, description="wait for a status packet, s; a pty answers in well under 1 ms (ours)"
+    )
+    drop_p: float = Field(0.0, ge=0.0, le=0.5, description="share of status replies the chain drops (ours)")
+    corrupt_p: float = Field(0.0, ge=0.0, le=0.5, description="share of replies with a broken CRC (ours)")
+    fault_seed: int = Field(0, ge=0, lt=2**32, description="seed of the line faults (ours)")
+
+
+class DriveEmulatorOptions(DriveOptions):
+    """`[sim.cia402]`: the emulated CiA 402 drives of `can-emu`, and their faults."""
+
+    sdo_timeout_s: float = Field(
+        0.05, gt=0.0, le=5.0,
+        description="wait for one SDO reply, s; the emulator answers in well under 1 ms (ours)"
+    )
+    sdo_drop_rate: float = Field(
+        0.0, ge=0.0, le=0.5,
+        description="share of SDO replies the drives drop (ours)"
+    )
+    sdo_delay_rate: float = Field(0.0, ge=0.0, le=0.5, description="share of SDO replies held back (ours)")
+    fault_seed: int = Field(0, ge=0, lt=2**31, description="seed of the drives' fault injection (ours)")
 
 
 class Options(Strict):
@@ -24,6 +58,9 @@ class Options(Strict):
         None, gt=0.0, le=45.0,
         description="the scripted demonstrator reacts when the angle at the eye is within this; unset = pointing.angle_tolerance_deg (ours)",
     )
+
+    dynamixel: ChainEmulatorOptions = ChainEmulatorOptions()
+    cia402: DriveEmulatorOptions = DriveEmulatorOptions()
 
     @field_validator("out_of_reach_m")
     @classmethod

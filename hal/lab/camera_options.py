@@ -13,7 +13,7 @@ from hal.spec import CameraSpec
 
 
 class UsbCameraOptions(Strict):
-    kind: Literal["usb"] = "usb"
+    kind: Literal["usb"] = Field("usb", description="a USB camera through OpenCV (V4L2)")
     device: str = Field(
         "0", min_length=1, description="an index, or better a stable /dev/v4l/by-id/... path (ours)"
     )
@@ -25,7 +25,7 @@ class UsbCameraOptions(Strict):
 
 
 class FileCameraOptions(Strict):
-    kind: Literal["file"] = "file"
+    kind: Literal["file"] = Field("file", description="a recording: frames from a video or image files")
     path: str = Field(min_length=1, description="a video file, a directory of images, or a glob")
     loop: bool = Field(False, description="start again at the end instead of failing")
     realtime: bool = Field(True, description="pace frames at the recording's rate")

@@ -106,6 +106,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _say(1, f"device error: {exc}")
     except KeyboardInterrupt:
         return _say(130, "stopped by Ctrl-C")
+    except BrokenPipeError:  # the reader went away (`| head`): nothing left to say to it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:
         # A path we were given cannot be used (permission, full disk, a file where a folder
         # belongs): the user's to fix, so name the path and the reason.

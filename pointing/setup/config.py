@@ -279,8 +279,7 @@ class Config(Strict):
     # Per-backend sections ([sim], [can], [serial]) are checked by their backends' own models:
     # the tables as the file gave them (kept for the hash and the record), and the configured
     # backend's validated options. Only this module sets them.
-    _backend_sections: dict[str, dict[str, Any]] = PrivateAttr(default_factory=dict)
-    _backend_options: pydantic.BaseModel | None = PrivateAttr(default=None)
+    _backend_sections: dict[str, pydantic.BaseModel] = PrivateAttr(default_factory=dict)
 
     @field_validator("backend")
     @classmethod
@@ -292,10 +291,10 @@ class Config(Strict):
     @property
     def backend_options(self) -> pydantic.BaseModel:
         """The configured backend's own section, validated when the config was loaded."""
-        if self._backend_options is None:
-            self._backend_options = backend(self.backend).validate_options(
-                self._backend_sections.get(backend(self.backend).section, {}), "config")
-        return self._backend_options
+        section = backend(self.backend).section
+        if section not in self._backend_sections:  # a Config built in code, not loaded
+            self._backend_sections = {**self._backend_sections, section: _section_model(section)()}
+        return self._backend_sections[section]
 
     @model_validator(mode="after")
     def _box_in_image(self) -> Config:
@@ -429,20 +428,36 @@ def _drop_retired(data: dict[str, Any], source: str) -> None:
 def with_values(config: Config, data: dict[str, Any], source: str) -> Config:
     """A config from changed values of `config` (a calibration, a flag), validated again,
     keeping its backend sections."""
-    return _with_sections(validate(Config, data, source), config._backend_sections, source)
+    given = {name: options.model_dump(mode="json", exclude_defaults=True)
+             for name, options in config._backend_sections.items()}
+    return _with_sections(validate(Config, data, source), given, source)
 
 
 def _with_sections(config: Config, sections: dict[str, dict[str, Any]], source: str) -> Config:
-    descriptor = backend(config.backend)
-    config._backend_options = descriptor.validate_options(sections.get(descriptor.section, {}), source)
-    config._backend_sections = sections
+    """Every backend section the file has, and the configured backend's even when the file
+    leaves it out, validated by its own model."""
+    wanted = dict.fromkeys([*sections, backend(config.backend).section])
+    config._backend_sections = {
+        name: validate(_section_model(name), sections.get(name, {}), source, prefix=name) for name in wanted
+    }
     return config
 
 
+def _section_model(section: str) -> type[pydantic.BaseModel]:
+    """The options model of a config section; the backends that share a section share it."""
+    return next(d for d in BACKENDS.values() if d.section == section).options_model
+
+
+def section_defaults() -> dict[str, pydantic.BaseModel]:
+    """Every backend section at its defaults, for `config --defaults`."""
+    return {name: _section_model(name)() for name in BACKEND_SECTIONS}
+
+
 def as_dict(config: Config) -> dict[str, Any]:
-    """Everything the file said, resolved: the hashable, recordable form of a config."""
+    """Everything the file said, resolved (the backend sections too): the recordable form."""
     data = config.model_dump(mode="json")
-    data.update(config._backend_sections)
+    data.update({name: options.model_dump(mode="json", exclude_none=True)
+                 for name, options in config._backend_sections.items()})
     return data
 
 
@@ -462,6 +477,9 @@ def config_hash(config: Config) -> str:
     with a default that keeps the old behaviour leaves the hashes of old runs as they were,
     so they can still be resumed and evaluated."""
     data = config.model_dump(mode="json", exclude_defaults=True)
-    data.update(config._backend_sections)
+    for name, options in config._backend_sections.items():
+        changed = options.model_dump(mode="json", exclude_defaults=True)
+        if changed:
+            data[name] = changed
     canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()

@@ -7,8 +7,7 @@ from typing import Any
 import pydantic
 import tomli_w
 
-from hal.registry import backend as backend_descriptor
-from pointing.setup.config import Config
+from pointing.setup.config import Config, section_defaults
 
 HEADER = """\
 # pointing.toml: the developmental pointing experiment (Chao et al., 2014).
@@ -55,6 +54,6 @@ def render_defaults() -> str:
     lines = [HEADER.rstrip()]
     config = Config()
     _section(config, "", lines)
-    descriptor = backend_descriptor(config.backend)
-    _section(descriptor.options_model(), descriptor.section, lines)
+    for name, options in section_defaults().items():
+        _section(options, name, lines)
     return "\n".join(lines) + "\n"

@@ -1,5 +1,6 @@
 """Bad configuration is refused before anything starts, naming the file, the key and what is allowed."""
 
+import json
 import subprocess
 import sys
 import tomllib
@@ -79,17 +80,22 @@ def test_defaults_print_every_key_commented_and_read_back_unchanged(tmp_path):
     text = render_defaults()
     path = tmp_path / "pointing.toml"
     path.write_text(text)
-    assert as_dict(load(path)) == as_dict(load(None)) | {"sim": as_dict(load(path))["sim"]}
-    assert config_hash(load(path)) == config_hash(load(path))
+    loaded = as_dict(load(path))
+    assert {k: v for k, v in loaded.items() if k not in ("can", "serial")} == as_dict(load(None))
+    assert loaded["can"] == as_dict(load(None, {"backend": "can"}))["can"]
+    assert loaded["serial"] == as_dict(load(None, {"backend": "serial"}))["serial"]
+    assert config_hash(load(path)) == config_hash(load(None))  # the defaults, written out, change nothing
     parsed = tomllib.loads(text)
-    assert set(parsed) >= {"backend", "seed", "arm", "safety", "camera", "vision", "rest", "pointing", "sim"}
+    assert set(parsed) >= {"backend", "seed", "arm", "safety", "camera", "vision", "rest", "pointing",
+                           "sim", "can", "serial"}
+    assert {"dynamixel", "cia402"} <= set(parsed["sim"]) and "camera" in parsed["can"] and "camera" in parsed["serial"]
     for line in text.splitlines():
         if "=" in line and not line.startswith("#") and not line.startswith("j"):
             assert "  # " in line, f"uncommented key: {line}"
     assert "(paper)" in text and "(ours)" in text
 
 
-def test_design_keys_and_units_are_where_design_md_says(tmp_path):
+def test_the_fixed_keys_and_units_are_where_the_architecture_says(tmp_path):
     path = tmp_path / "arm.toml"
     path.write_text("[arm]\nlink_lengths_m = [0.18, 0.22]\n[arm.limits_deg]\nj1 = [20, 120]\nj2 = [50, 180]\n"
                     "[pointing]\neye_offset_m = 0.40\nangle_tolerance_deg = 2\n[vision]\ncover_threshold_px = 8\n"
@@ -126,3 +132,21 @@ def test_a_run_recorded_with_a_retired_key_changed_is_refused_naming_it(tmp_path
     path.write_text("[vision]\ngate_px = 30.0\n")
     with pytest.raises(ConfigError, match=r"vision.gate_px: = 30.0 was recorded by an earlier build"):
         load(path, recorded=True)
+
+
+def test_config_check_prints_the_resolved_backend_section(tmp_path):
+    path = tmp_path / "pointing.toml"
+    path.write_text('backend = "serial-emu"\n[sim.dynamixel]\ndrop_p = 0.05\n')
+    done = subprocess.run([sys.executable, "-m", "pointing.cli", "config", "--check", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    resolved = json.loads(done.stdout)["config"]["sim"]
+    assert resolved["dynamixel"]["drop_p"] == 0.05 and resolved["dynamixel"]["timeout_s"] == 0.05
+    assert resolved["camera_height_m"] == 1.0  # a default the file left out, shown resolved
+
+
+def test_every_backend_section_a_file_has_is_checked_whatever_the_backend(tmp_path):
+    path = tmp_path / "pointing.toml"
+    path.write_text('[serial]\nbaudrate = 9600\n')  # backend is sim, and [serial] is still checked
+    with pytest.raises(ConfigError, match=r"serial.baudrate"):
+        load(path)
