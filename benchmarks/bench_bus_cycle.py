@@ -42,7 +42,9 @@ from rich.table import Table
 
 from firmware_iface.dynamixel import protocol
 from firmware_iface.dynamixel.control_table import X_SERIES_TABLE
-from hal.registry import open_robot
+from hal.arm import Arm
+from hal.registry import Robot, open_robot
+from hal.safety import SafeArm
 from pointing.setup.config import load, robot_spec
 
 BACKENDS = ("sim", "serial-emu", "can-emu")
@@ -170,12 +172,20 @@ def set_points(start: np.ndarray) -> list[np.ndarray]:
     return [start + swing, start - swing]
 
 
+def backend_arm(robot: Robot) -> Arm:
+    """The backend's own `Arm` under the safety layer (`SafeArm.arm`), which every registered
+    backend puts its arm behind; anything else is refused by name."""
+    if not isinstance(robot.arm, SafeArm):
+        raise TypeError(f"expected the arm behind hal.safety.SafeArm, got {type(robot.arm).__name__}")
+    return robot.arm.arm
+
+
 def measure(backend: str, cycles: int) -> Result:
     cfg = load(None, {"backend": backend})
     with open_robot(backend, robot_spec(cfg), cfg.backend_options) as robot:
         robot.arm.configure()
         robot.arm.activate()
-        arm = robot.arm.arm  # the backend's Arm, under the safety layer
+        arm = backend_arm(robot)  # the cycle times the bus, not the safety layer's ramp
         targets = set_points(arm.read().positions)
         tallies = None
         if backend == "can-emu":

@@ -23,7 +23,7 @@ from rich.table import Table
 
 from hal.registry import Robot, RobotSpec
 from pointing.setup.config import load, robot_spec
-from sim_backend.backend import open_robot
+from sim_backend.backend import Options, open_robot
 
 SIZES = ((320, 240), (640, 480))
 MOVE_DEG = (20.0, 40.0)
@@ -44,7 +44,8 @@ def goals(spec: RobotSpec, start: np.ndarray, n: int, rng: np.random.Generator) 
     """A chain of goals, each 20-40 deg away from the last on every joint, inside the limits."""
     low = np.array([lim.lower for lim in spec.arm.limits]) + math.radians(MARGIN_DEG)
     high = np.array([lim.upper for lim in spec.arm.limits]) - math.radians(MARGIN_DEG)
-    out, here = [], np.asarray(start, dtype=float)
+    out: list[np.ndarray] = []
+    here = np.asarray(start, dtype=float)
     while len(out) < n:
         step = np.radians(rng.uniform(*MOVE_DEG, 2)) * rng.choice([-1.0, 1.0], 2)
         goal = here + step
@@ -63,20 +64,26 @@ def median_ms(action: Callable[[], object], n: int) -> float:
     return 1000 * statistics.median(times)
 
 
-def opened(width: int, height: int, seed: int) -> Robot:
+def opened(width: int, height: int, seed: int) -> tuple[Robot, RobotSpec]:
+    """The sim robot, its arm and camera active, and the spec its world was built from."""
     cfg = load(None, {"camera": {"width_px": width, "height_px": height}, "seed": seed})
-    robot = open_robot(robot_spec(cfg), cfg.backend_options)
+    options = cfg.backend_options
+    if not isinstance(options, Options):
+        raise TypeError(f"the benchmark needs the sim backend's options, the config's backend is {cfg.backend!r}")
+    spec = robot_spec(cfg)
+    robot = open_robot(spec, options)
     for device in (robot.arm, robot.camera):
         device.configure()
         device.activate()
-    return robot
+    return robot, spec
 
 
 def measure(width: int, height: int, moves: int, seed: int) -> Result:
-    with opened(width, height, seed) as robot:
-        clock = robot.arm.arm.clock
+    robot, spec = opened(width, height, seed)
+    with robot:
+        clock = robot.arm.clock  # the backend's own clock: simulated time
         rng = np.random.default_rng(seed)
-        plan = iter(goals(robot.truth.spec, robot.arm.read().positions, 2 * moves + WARM_UP, rng))
+        plan = iter(goals(spec, robot.arm.read().positions, 2 * moves + WARM_UP, rng))
         for _ in range(WARM_UP):
             robot.arm.move_to(next(plan))
             robot.camera.read()

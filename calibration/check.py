@@ -97,7 +97,7 @@ def _rest(ctx: Context, cal: Calibration) -> list[Finding]:
     if cal.rest is None:
         return []
     tolerance = math.degrees(ctx.robot.arm.safety.arrival_tolerance)
-    reached, region = ctx.hand_at(tuple(cal.rest.pose_deg))  # type: ignore[arg-type]
+    reached, region = ctx.hand_at(cal.rest.pose_deg)
     joint_error = float(np.max(np.abs(reached - np.asarray(cal.rest.pose_deg))))
     out = [Finding("rest pose reached", f"{list(cal.rest.pose_deg)} deg", f"off by {joint_error:.2f} deg",
                    joint_error <= tolerance)]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from calibration.schema import Calibration, ColourCal
+from calibration.schema import Calibration, ColourCal, JointLimitsCal, RestCal
 from calibration.ui import Answers
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot
@@ -60,24 +60,24 @@ class Context:
         cal: ColourCal | None = self.section(ball)
         if cal is None:
             return getattr(self.defaults, ball)
-        return ColourRange(tuple(cal.hue_deg), cal.saturation_min, cal.value_min)
+        return ColourRange(cal.hue_deg, cal.saturation_min, cal.value_min)
 
     def find(self, image: np.ndarray, ball: str) -> list:
         return find_regions(image, self.colour(ball), self.defaults.min_area_px, self.defaults.kernel_px)
 
     def limits_deg(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        cal = self.section("limits")
+        cal: JointLimitsCal | None = self.section("limits")
         if cal is None:
             return self.defaults.limits_deg
-        return (tuple(cal.j1_deg), tuple(cal.j2_deg))  # type: ignore[return-value]
+        return (cal.j1_deg, cal.j2_deg)
 
     def hardware_limits_deg(self) -> tuple[tuple[float, float], ...]:
         """What the arm was opened with: no calibrated limit may lie outside it."""
         return tuple((math.degrees(lim.lower), math.degrees(lim.upper)) for lim in self.robot.arm.spec.limits)
 
     def rest_pose_deg(self) -> tuple[float, float]:
-        cal = self.section("rest")
-        return tuple(cal.pose_deg) if cal is not None else self.defaults.rest_pose_deg  # type: ignore[return-value]
+        cal: RestCal | None = self.section("rest")
+        return cal.pose_deg if cal is not None else self.defaults.rest_pose_deg
 
     def move_deg(self, pose_deg: tuple[float, float]) -> np.ndarray:
         """Move and wait; returns where the arm really is, deg."""

@@ -27,7 +27,9 @@ How a proposal is made, from the pixels of the chosen region:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from typing import TypedDict, Unpack
 
 import cv2
 import numpy as np
@@ -261,11 +263,17 @@ def candidate_regions(
 # --- a ball's pixels -------------------------------------------------------------------------
 
 
+def _not_a_seed(seed: object, name: str) -> ValueError:
+    return ValueError(f"{name}: a seed is a pixel (u, v), a Region or an HxW mask, got {seed!r}")
+
+
 def _seed_pixel(seed: object, shape: tuple[int, ...], name: str) -> tuple[int, int]:
+    if not isinstance(seed, Iterable):
+        raise _not_a_seed(seed, name)
     try:
-        u, v = (float(c) for c in seed)  # type: ignore[union-attr]
+        u, v = (float(c) for c in seed)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: a seed is a pixel (u, v), a Region or an HxW mask, got {seed!r}") from None
+        raise _not_a_seed(seed, name) from None
     if not (math.isfinite(u) and math.isfinite(v)):
         raise ValueError(f"{name}: the seed pixel must be finite, got ({u}, {v})")
     col, row = round(u), round(v)
@@ -276,15 +284,16 @@ def _seed_pixel(seed: object, shape: tuple[int, ...], name: str) -> tuple[int, i
 
 def grow_from_seed(
     image: np.ndarray,
-    seed: Point,
+    seed: Point | np.ndarray,
     *,
     name: str = "ball",
     hue_tolerance_deg: float = 25.0,
     fraction_of_seed: float = 0.5,
 ) -> np.ndarray:
-    """The pixels of the ball under `seed`: connected to the seed's neighbourhood, within
-    `hue_tolerance_deg` of its hue, and with saturation and value at least
-    `fraction_of_seed` of its. ValueError when the seed lies on grey."""
+    """The pixels of the ball under `seed` (a pixel (u, v), as a pair or an array of two):
+    connected to the seed's neighbourhood, within `hue_tolerance_deg` of its hue, and with
+    saturation and value at least `fraction_of_seed` of its. ValueError when the seed lies
+    on grey."""
     hue, sat, val = _channels(check_image(image))
     col, row = _seed_pixel(seed, hue.shape, name)
     r = SEED_WINDOW_PX // 2
@@ -310,14 +319,14 @@ def grow_from_seed(
 # --- proposals -------------------------------------------------------------------------------
 
 
-def _sample(image: np.ndarray, seed: object, name: str, hue_tolerance_deg: float) -> np.ndarray:
+def _sample(image: np.ndarray, seed: Point | Region | np.ndarray, name: str, hue_tolerance_deg: float) -> np.ndarray:
     if isinstance(seed, Region):
         return seed.mask
     if isinstance(seed, np.ndarray) and seed.ndim == 2:
         if seed.shape != image.shape[:2]:
             raise ValueError(f"{name}: the region mask has shape {seed.shape}, the frame {image.shape[:2]}")
         return seed.astype(bool)
-    return grow_from_seed(image, seed, name=name, hue_tolerance_deg=hue_tolerance_deg)  # type: ignore[arg-type]
+    return grow_from_seed(image, seed, name=name, hue_tolerance_deg=hue_tolerance_deg)
 
 
 def _too_few(name: str, n: int, needed: int, what: str) -> ValueError:
@@ -356,6 +365,17 @@ class _Hues:
 
     def extent(self) -> tuple[float, float]:
         return (self.mean + self.low) % 360.0, (self.mean + self.high) % 360.0
+
+
+class ProposeOptions(TypedDict, total=False):
+    """The keyword options of `propose` that `propose_pair` passes on (see `propose`)."""
+
+    hue_percentiles: tuple[float, float]
+    hue_margin_deg: float
+    value_percentile: float
+    value_margin: float
+    floor: float
+    hue_tolerance_deg: float
 
 
 def propose(
@@ -509,12 +529,12 @@ def propose_pair(
     *,
     min_area_px: int,
     kernel_px: int,
-    **options: float,
+    **options: Unpack[ProposeOptions],
 ) -> tuple[Proposal, Proposal]:
     """Ranges for the fingertip ("hand") and the object ball, disjoint in hue (`separate`).
     `options` are `propose`'s."""
     hand, obj = (
-        propose(image, seed, min_area_px=min_area_px, kernel_px=kernel_px, name=name, **options)  # type: ignore[arg-type]
+        propose(image, seed, min_area_px=min_area_px, kernel_px=kernel_px, name=name, **options)
         for name, seed in (("hand", hand_seed), ("object", object_seed))
     )
     return separate(image, hand, obj, kernel_px=kernel_px)

@@ -37,9 +37,9 @@ def _guess(candidates: list[hue.Region], new_in: list[hue.Region], absent_from: 
 
 
 def _frames(ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    limits = ctx.limits_deg()
-    away = tuple((lo + hi) / 2.0 for lo, hi in limits)
-    ctx.move_deg(away)  # type: ignore[arg-type]
+    (lo1, hi1), (lo2, hi2) = ctx.limits_deg()
+    away = ((lo1 + hi1) / 2.0, (lo2 + hi2) / 2.0)
+    ctx.move_deg(away)
     ctx.robot.demonstrator.place(Placement.NONE)
     empty = ctx.frame().image
     ctx.robot.demonstrator.place(Placement.IN_REACH)

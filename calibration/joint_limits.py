@@ -9,6 +9,7 @@ with (the safety layer clips there), and a recorded limit outside them is refuse
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -56,8 +57,13 @@ def refuse_outside(limits: JointLimitsCal, hardware: tuple[tuple[float, float], 
                              f"[{hlo:g}, {hhi:g}] deg")
 
 
-def _inside(pose: tuple[float, float], limits) -> tuple[float, float]:
-    return tuple(float(np.clip(v, lo, hi)) for v, (lo, hi) in zip(pose, limits))  # type: ignore[return-value]
+def _clip(value: float, limit: Sequence[float]) -> float:
+    lo, hi = limit
+    return float(np.clip(value, lo, hi))
+
+
+def _inside(pose: tuple[float, float], limits: Sequence[Sequence[float]]) -> tuple[float, float]:
+    return (_clip(pose[0], limits[0]), _clip(pose[1], limits[1]))
 
 
 def _sweep(ctx: Context, joint: int, end_deg: float) -> float:
@@ -76,7 +82,7 @@ def _sweep(ctx: Context, joint: int, end_deg: float) -> float:
             ctx.answers.say(f"  stalled at {stopped:.2f} deg (hard stop); backing off {STALL_MARGIN_DEG:g} deg")
             back = np.degrees(ctx.robot.arm.read().positions)
             back[joint] = stopped - direction * STALL_MARGIN_DEG
-            ctx.move_deg(tuple(back))  # type: ignore[arg-type]
+            ctx.move_deg(tuple(back))
             return float(back[joint])
         pose = goal
     # Arrived within tolerance at the limit the arm allows: that limit is the end.

@@ -34,10 +34,11 @@ def _label(canvas: np.ndarray, text: str, at: tuple[int, int], colour: tuple[int
 
 
 def _draw_range(canvas: np.ndarray, found: RangeCheck, alpha: float) -> None:
-    tint = np.array(TINTS.get(found.name, CANDIDATE), float)
+    colour = TINTS.get(found.name, CANDIDATE)
+    tint = np.array(colour, float)
     on = found.mask > 0
     canvas[on] = ((1.0 - alpha) * canvas[on] + alpha * tint).astype(np.uint8)
-    outline = tuple(int(c) for c in tint) if found.ok else BAD
+    outline = colour if found.ok else BAD
     for i, blob in enumerate(found.regions, start=1):
         centre = (round(blob.centre[0]), round(blob.centre[1]))
         radius = max(round(blob.radius_px) + 2, 3)

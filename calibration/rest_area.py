@@ -12,11 +12,11 @@ def _pose(text: str, limits: tuple[tuple[float, float], ...]) -> tuple[float, fl
     parts = text.replace(",", " ").split()
     if len(parts) != 2:
         raise ValueError(f"rest pose: give two angles 'J1 J2' in deg, got {text!r}")
-    pose = tuple(float(p) for p in parts)
+    pose = (float(parts[0]), float(parts[1]))
     for name, value, (lo, hi) in zip(("j1", "j2"), pose, limits):
         if not (math.isfinite(value) and lo <= value <= hi):
             raise ValueError(f"rest pose: {name} = {value:g} deg lies outside the limits [{lo:g}, {hi:g}]")
-    return pose  # type: ignore[return-value]
+    return pose
 
 
 def run(ctx: Context) -> dict[str, RestCal]:

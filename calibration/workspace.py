@@ -14,6 +14,7 @@ import math
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from calibration.context import Context
 from calibration.schema import ScaleCal, WorkspaceCal
@@ -36,7 +37,7 @@ def sweep(ctx: Context) -> tuple[np.ndarray, np.ndarray]:
     plane, pixels = [], []
     missed = 0
     for pose in _grid(ctx.limits_deg(), SWEEP_GRID):
-        reached, region = ctx.hand_at(tuple(pose))  # type: ignore[arg-type]
+        reached, region = ctx.hand_at(tuple(pose))
         if region is None:
             missed += 1
             continue
@@ -61,7 +62,8 @@ def fit(plane: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, float, int]:
     return h, float(np.sqrt(np.mean(residual ** 2))), int(keep.sum())
 
 
-def apply(h: np.ndarray, points: np.ndarray) -> np.ndarray:
+def apply(h: np.ndarray, points: ArrayLike) -> np.ndarray:
+    """Points (N x 2, or anything `np.asarray` makes one) through the homography `h`."""
     return cv2.perspectiveTransform(np.asarray(points, dtype=float).reshape(-1, 1, 2), np.asarray(h)).reshape(-1, 2)
 
 

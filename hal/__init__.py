@@ -1,6 +1,6 @@
 """Hardware abstraction layer: what the learner sees of the arm, the camera and the demonstrator."""
 
-from hal.arm import Arm
+from hal.arm import Arm, ArmInterface
 from hal.camera import Camera
 from hal.demonstrator import Demonstrator, Placement
 from hal.errors import (
@@ -10,6 +10,7 @@ from hal.errors import (
     HeldJointError,
     LifecycleError,
     MoveTimeoutError,
+    NotEnabledError,
     StaleFrameError,
     UnsafeCommandError,
     WatchdogError,
@@ -20,8 +21,8 @@ from hal.spec import ArmSpec, CameraSpec, JointLimits, SafetySpec
 from hal.types import CommandResult, Frame, JointState
 
 __all__ = [
-    "Arm", "ArmSpec", "Camera", "CameraSpec", "CommandResult", "Demonstrator", "DeviceFault",
+    "Arm", "ArmInterface", "ArmSpec", "Camera", "CameraSpec", "CommandResult", "Demonstrator", "DeviceFault",
     "EStopLatchedError", "Frame", "HalError", "HeldJointError", "JointLimits", "JointState",
-    "LifecycleError", "LifecycleState", "MoveResult", "MoveTimeoutError", "Placement", "SafeArm",
-    "SafetySpec", "StaleFrameError", "UnsafeCommandError", "WatchdogError",
+    "LifecycleError", "LifecycleState", "MoveResult", "MoveTimeoutError", "NotEnabledError", "Placement",
+    "SafeArm", "SafetySpec", "StaleFrameError", "UnsafeCommandError", "WatchdogError",
 ]

@@ -51,7 +51,7 @@ def render(spec: ArmSpec, fingertip_radius: float) -> str:
     rod_end = l2 - ROD_GAP_RADII * fingertip_radius
     if rod_end <= 0:
         raise ValueError(f"fingertip ball of radius {fingertip_radius} m swallows the lower link")
-    fields = {
+    fields: dict[str, str | float] = {
         "j1_name": spec.joint_names[0],
         "j2_name": spec.joint_names[1],
         **{f"w{i + 1}_name": name for i, name in enumerate(wrist)},

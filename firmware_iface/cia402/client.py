@@ -25,6 +25,7 @@ supervision above.) Targets outside a joint's software limits are refused
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import struct
@@ -41,13 +42,32 @@ from canopen.emcy import EmcyError
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from . import codec
-from .errors import (Cia402CommandError, Cia402ConfigError, Cia402EmcyError, Cia402Error,
-                     Cia402FaultError, Cia402FrameError, Cia402HeartbeatError, Cia402LimitError,
-                     Cia402SdoError, Cia402SdoTimeoutError, Cia402StateError, Cia402TimeoutError)
+from .errors import (
+    Cia402CommandError,
+    Cia402ConfigError,
+    Cia402EmcyError,
+    Cia402Error,
+    Cia402FaultError,
+    Cia402FrameError,
+    Cia402HeartbeatError,
+    Cia402LimitError,
+    Cia402SdoError,
+    Cia402SdoTimeoutError,
+    Cia402StateError,
+    Cia402TimeoutError,
+)
 from .od import INT32_MAX, INT32_MIN, object_dictionary, sdo_variable
-from .statemachine import (AUTOMATIC, CONTROLWORD, CW_NEW_SETPOINT, SW_SETPOINT_ACK,
-                           SW_TARGET_REACHED, Command, State, next_command,
-                           state_from_statusword)
+from .statemachine import (
+    AUTOMATIC,
+    CONTROLWORD,
+    CW_NEW_SETPOINT,
+    SW_SETPOINT_ACK,
+    SW_TARGET_REACHED,
+    Command,
+    State,
+    next_command,
+    state_from_statusword,
+)
 from .units import JointScaling
 
 logger = logging.getLogger(__name__)
@@ -107,7 +127,10 @@ class SetpointHandshake:
     queued: int | None = None
 
 
-def default_joints(scaling: JointScaling = JointScaling()) -> tuple[JointSpec, ...]:
+_DEFAULT_SCALING = JointScaling()  # frozen: one shared instance is the default everywhere
+
+
+def default_joints(scaling: JointScaling = _DEFAULT_SCALING) -> tuple[JointSpec, ...]:
     """The lab arm: J1 (node 1) and J2 (node 2) commanded, nodes 3-6 held (DESIGN section 3)."""
     deg = math.radians
     return (
@@ -217,9 +240,9 @@ class Cia402Client:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def connect(self) -> Cia402Client:
-        for node in self.nodes.values():
+        for nid, node in self.nodes.items():  # keyed by the node id each node was made with
             self.network.add_node(node)
-            node.emcy.add_callback(lambda entry, nid=node.id: self._on_emcy(nid, entry))
+            node.emcy.add_callback(functools.partial(self._on_emcy, nid))
         if self._own_bus:
             self.network.connect(**self._bus_kwargs)
         else:
@@ -502,7 +525,9 @@ class Cia402Client:
     def _stage_target(self, nid: int, counts: int) -> None:
         """Target for the next set-point; over PDO it leaves with the next controlword."""
         if self.uses_pdo[nid]:
-            self.nodes[nid].rpdo_pointers[0x607A].raw = counts
+            # canopen annotates rpdo_pointers as Dict[int, PdoMap], but it stores the mapped
+            # PdoVariable objects there (BaseNode402._init_rpdo_pointers), which have `raw`.
+            self.nodes[nid].rpdo_pointers[0x607A].raw = counts  # type: ignore[attr-defined]
         else:
             self._write(nid, 0x607A, 0, counts)
 
@@ -553,9 +578,10 @@ class Cia402Client:
                 self._acknowledge(nid)
             self._write_controlword(nid, CONTROLWORD[command])
             left = max(0.0, deadline - time.monotonic())
+            def changed(was: State = state) -> bool:
+                return state_from_statusword(self._statusword(nid)) != was
             try:
-                self._wait(nid, lambda: state_from_statusword(self._statusword(nid)) != state,
-                           left, f"change from {state.value}")
+                self._wait(nid, changed, left, f"change from {state.value}")
             except Cia402TimeoutError:
                 continue  # reported with the full story at the top of the loop
 
@@ -621,8 +647,9 @@ class Cia402Client:
             self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
         stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
         for nid in ids:
-            self._wait(nid, lambda n=nid: state_from_statusword(self._statusword(n)) in stopped,
-                       self.STATE_TIMEOUT, "quick stop")
+            def is_stopped(n: int = nid) -> bool:
+                return state_from_statusword(self._statusword(n)) in stopped
+            self._wait(nid, is_stopped, self.STATE_TIMEOUT, "quick stop")
 
     # -- motion ------------------------------------------------------------------------------
 

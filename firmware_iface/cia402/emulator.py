@@ -23,14 +23,36 @@ from canopen.sdo import SdoAbortedError, SdoServer
 
 from . import codec
 from .clock import Clock, ManualClock, WallClock
-from .errors import Cia402Error, Cia402FrameError
-from .faults import (EMCY_FOLLOWING_ERROR, EMCY_HEARTBEAT, EMCY_OVERLOAD, EMCY_PDO_LENGTH,
-                     ERR_COMMUNICATION, ERR_CURRENT, ERR_GENERIC, ERR_PROFILE, DriveFaults)
+from .errors import Cia402ConfigError, Cia402Error, Cia402FrameError
+from .faults import (
+    EMCY_FOLLOWING_ERROR,
+    EMCY_HEARTBEAT,
+    EMCY_OVERLOAD,
+    EMCY_PDO_LENGTH,
+    ERR_COMMUNICATION,
+    ERR_CURRENT,
+    ERR_GENERIC,
+    ERR_PROFILE,
+    DriveFaults,
+)
 from .motion import ProfileMotion
 from .od import object_dictionary, sdo_variable
-from .statemachine import (AUTOMATIC, CW_HALT, CW_NEW_SETPOINT, CW_RELATIVE, FAULT_TRANSITION,
-                           STATE_BITS, SW_FOLLOWING_ERROR, SW_INTERNAL_LIMIT, SW_REMOTE,
-                           SW_SETPOINT_ACK, SW_TARGET_REACHED, State, apply, decode_command)
+from .statemachine import (
+    AUTOMATIC,
+    CW_HALT,
+    CW_NEW_SETPOINT,
+    CW_RELATIVE,
+    FAULT_TRANSITION,
+    STATE_BITS,
+    SW_FOLLOWING_ERROR,
+    SW_INTERNAL_LIMIT,
+    SW_REMOTE,
+    SW_SETPOINT_ACK,
+    SW_TARGET_REACHED,
+    State,
+    apply,
+    decode_command,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -45,6 +67,14 @@ FAULT_KINDS = {
     "following_error": (EMCY_FOLLOWING_ERROR, ERR_PROFILE),
 }
 _MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}  # mapping parameter -> its communication one
+
+
+def _node_id(node: canopen.LocalNode) -> int:
+    """The node's id. canopen types it Optional (a dictionary may leave it out); every node
+    here is made with one, so None is a bug, refused by name."""
+    if node.id is None:
+        raise Cia402ConfigError(None, "the emulated drive's node has no node id")
+    return node.id
 
 
 class _TickedNmt(NmtSlave):
@@ -65,7 +95,8 @@ class _DriveSdoServer(SdoServer):
     """canopen's SDO server whose replies pass through the drive's fault injection."""
 
     def __init__(self, node: canopen.LocalNode, drive: EmulatedDrive) -> None:
-        super().__init__(codec.SDO_RX_BASE + node.id, codec.SDO_TX_BASE + node.id, node)
+        node_id = _node_id(node)
+        super().__init__(codec.SDO_RX_BASE + node_id, codec.SDO_TX_BASE + node_id, node)
         self._drive = drive
 
     def send_response(self, response: bytes | bytearray) -> None:
@@ -78,7 +109,7 @@ class _DriveNode(canopen.LocalNode):
         # LocalNode registers its NMT slave's 0x1017 handler, which starts a wall-clock
         # heartbeat thread; ours is ticked, so the handler is swapped with the slave.
         self._write_callbacks.remove(self.nmt.on_write)
-        self.nmt = _TickedNmt(self.id, self)
+        self.nmt = _TickedNmt(_node_id(self), self)
         self.sdo = _DriveSdoServer(self, drive)
 
 
@@ -169,6 +200,9 @@ class EmulatedDrive:
     def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         # Runs before canopen stores the value; raising SdoAbortedError refuses the write.
         value = od.decode_raw(data)
+        if not isinstance(value, int):
+            # Every object of the drive's dictionary is an integer (od.OBJECTS).
+            raise TypeError(f"0x{index:04X}:{subindex}: expected an integer, decoded {value!r}")
         self._validate_write(index, subindex, value)
         if self._pending_writes is not None:
             self._pending_writes.append((index, subindex, value))
@@ -201,7 +235,7 @@ class EmulatedDrive:
     def _react(self, writes: list[tuple[int, int, int]]) -> None:
         # Targets and limits first, the controlword last: an RPDO carrying both a target and a
         # new set-point must see the new target.
-        for index, subindex, value in sorted(writes, key=lambda w: w[0] == 0x6040):
+        for index, _subindex, value in sorted(writes, key=lambda w: w[0] == 0x6040):
             if index == 0x6040:
                 self._apply_controlword(value)
             elif index == 0x607A:
@@ -433,8 +467,8 @@ class EmulatedDrive:
 
     def _move(self, dt: float) -> None:
         if self.state == State.OPERATION_ENABLED:
-            halted = bool(self.controlword & CW_HALT) or self.target is None
-            target = None if halted else float(self.target)
+            halted = bool(self.controlword & CW_HALT)
+            target = None if halted or self.target is None else float(self.target)
         elif self.state == State.QUICK_STOP_ACTIVE:
             target = None
         else:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import canopen
+from canopen.sdo.base import SdoBase  # the common base of SdoClient and SdoServer; canopen.sdo does not export it
 
 # CiA 301 data type codes used below.
 INTEGER8, INTEGER16, INTEGER32 = 0x0002, 0x0003, 0x0004
@@ -224,7 +225,7 @@ def object_dictionary(node_id: int) -> canopen.ObjectDictionary:
     return canopen.import_od(_EdsText(eds_text()), node_id)
 
 
-def sdo_variable(sdo: canopen.sdo.SdoBase, index: int, subindex: int = 0) -> canopen.sdo.SdoVariable:
+def sdo_variable(sdo: SdoBase, index: int, subindex: int = 0) -> canopen.sdo.SdoVariable:
     """The SDO accessor of one variable, whether the object is a plain variable or compound."""
     obj = sdo[index]
     if isinstance(obj, (canopen.sdo.SdoRecord, canopen.sdo.SdoArray)):

@@ -16,9 +16,17 @@ from typing import Any, ClassVar
 import serial
 
 from . import protocol
-from .control_table import OPERATING_MODES, ModelSpec, XM430_W350, hardware_error_names
-from .errors import (ChecksumError, DynamixelError, HardwareAlert, PacketError, ReplySkipped, ResponseTimeout,
-                     StatusError, TransientError)
+from .control_table import OPERATING_MODES, XM430_W350, ModelSpec, hardware_error_names
+from .errors import (
+    ChecksumError,
+    DynamixelError,
+    HardwareAlert,
+    PacketError,
+    ReplySkipped,
+    ResponseTimeout,
+    StatusError,
+    TransientError,
+)
 from .protocol import Packet, PacketDecoder, StatusPacket
 
 
@@ -75,8 +83,8 @@ class DynamixelClient:
     line asks for none), which leaves the client's own setting alone.
     """
 
-    timeout_s: ClassVar[float] = 0.1
-    retries: ClassVar[int] = 2
+    timeout_s: float = 0.1
+    retries: int = 2
     baudrate: ClassVar[int] = 57600
 
     def __init__(

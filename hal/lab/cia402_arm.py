@@ -45,6 +45,7 @@ import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import TypedDict
 
 import can
 import numpy as np
@@ -55,6 +56,15 @@ from hal.clock import Clock
 from hal.config_schema import ConfigError
 from hal.errors import DeviceFault, HeldJointError, LifecycleError, NotEnabledError, UnsafeCommandError
 from hal.spec import ArmSpec
+
+
+class BusOptions(TypedDict, total=False):
+    """The python-can bus settings given to the arm, passed on to `Cia402Client` (and so to
+    `can.Bus`) when the arm opens its own bus; a setting left out is python-can's own."""
+
+    interface: str
+    channel: str
+    bitrate: int
 
 
 def joint_specs(spec: ArmSpec, node_ids: Sequence[int], scalings: Sequence[JointScaling],
@@ -115,9 +125,13 @@ class Cia402Arm(Arm):
             self.joints = joint_specs(spec, node_ids, scalings, self.held_margin)
         except Cia402Error as exc:
             raise ConfigError("can", "node_ids", str(exc)) from None
-        self._bus_kwargs = {k: v for k, v in
-                            (("interface", interface), ("channel", channel), ("bitrate", bitrate))
-                            if v is not None}
+        self._bus_kwargs: BusOptions = {}
+        if interface is not None:
+            self._bus_kwargs["interface"] = interface
+        if channel is not None:
+            self._bus_kwargs["channel"] = channel
+        if bitrate is not None:
+            self._bus_kwargs["bitrate"] = bitrate
         self._bus = bus
         self._timeouts = dict(timeouts or {})
         self._host_heartbeat = host_heartbeat
@@ -166,7 +180,7 @@ class Cia402Arm(Arm):
         return out
 
     def _bus_names(self) -> tuple[str, str]:
-        given = {k: v for k, v in self._bus_kwargs.items() if k in ("interface", "channel")}
+        given: dict[str, object] = {k: v for k, v in self._bus_kwargs.items() if k in ("interface", "channel")}
         if len(given) < 2:
             try:
                 resolved = can.util.load_config(config=dict(given))

@@ -56,7 +56,7 @@ class _NoCapture(Exception):
 def fourcc_code(text: str) -> int:
     if len(text) != 4:
         raise ConfigError("usb camera", "fourcc", f"must be 4 characters, got {text!r}")
-    return cv2.VideoWriter_fourcc(*text)
+    return cv2.VideoWriter.fourcc(*text)
 
 
 def fourcc_text(code: float) -> str:
@@ -180,7 +180,7 @@ class UsbCamera(Camera):
             self._release()
             try:
                 cap = self._factory(target, self._api)
-            except Exception as exc:  # noqa: BLE001 - a factory may raise instead of returning closed
+            except Exception as exc:  # a factory may raise instead of returning closed; re-raised below
                 raise DeviceFault(self.device_name, f"cannot open {real}: {exc}") from exc
             if not cap.isOpened():
                 try:
@@ -249,11 +249,11 @@ class UsbCamera(Camera):
         width = self._set_and_read(cap, cv2.CAP_PROP_FRAME_WIDTH, "width", self.spec.width, props, 0.5)
         height = self._set_and_read(cap, cv2.CAP_PROP_FRAME_HEIGHT, "height", self.spec.height, props, 0.5)
         for field, got, want in (("width", width, self.spec.width), ("height", height, self.spec.height)):
-            if int(round(got)) != want:
+            if round(got) != want:  # `got` is a float: round() gives the int
                 raise ConfigError(
                     self.device_name, field,
                     f"asked for {self.spec.width} x {self.spec.height} px, the device gives "
-                    f"{int(round(width))} x {int(round(height))} px",
+                    f"{round(width)} x {round(height)} px",
                 )
         self._set_and_read(cap, cv2.CAP_PROP_FPS, "fps", self.fps, props, 0.5)
         self._set_and_read(cap, cv2.CAP_PROP_AUTO_EXPOSURE, "auto_exposure",

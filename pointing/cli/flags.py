@@ -14,19 +14,27 @@ import annotated_types
 import pydantic
 
 
+def _bound(model: type[pydantic.BaseModel], field: str, bound: object) -> float:
+    """A schema bound as a number; TypeError names the field when it is something else."""
+    if isinstance(bound, bool) or not isinstance(bound, (int, float)):
+        raise TypeError(f"{model.__name__}.{field}: bound {bound!r} is not a number")
+    return bound
+
+
 def _bounds(model: type[pydantic.BaseModel], field: str) -> tuple[float | None, float | None, bool, bool]:
-    low = high = None
+    low: float | None = None
+    high: float | None = None
     low_open = high_open = False
     for rule in model.model_fields[field].metadata:
         if isinstance(rule, annotated_types.Ge):
-            low = rule.ge
+            low = _bound(model, field, rule.ge)
         elif isinstance(rule, annotated_types.Gt):
-            low, low_open = rule.gt, True
+            low, low_open = _bound(model, field, rule.gt), True
         elif isinstance(rule, annotated_types.Le):
-            high = rule.le
+            high = _bound(model, field, rule.le)
         elif isinstance(rule, annotated_types.Lt):
-            high, high_open = rule.lt, True
-    return low, high, low_open, high_open  # type: ignore[return-value]
+            high, high_open = _bound(model, field, rule.lt), True
+    return low, high, low_open, high_open
 
 
 def _number(value: float | None, infinity: str) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -16,7 +17,7 @@ import numpy as np
 from hal.config_schema import ConfigError
 from hal.demonstrator import Placement
 from hal.files import atomic_write_png
-from pointing.perception.vision import Detections, Segmenter
+from pointing.perception.vision import Blob, Detections, Segmenter
 from pointing.run.runner import open_backend, start_devices
 from pointing.setup.build_vision import vision_params
 from pointing.setup.config import load
@@ -47,6 +48,14 @@ def _point(value: np.ndarray | None) -> list[float] | None:
     return None if value is None else [round(float(v), 3) for v in value]
 
 
+def _seen(blob: Blob | None, true_px: Callable[[], np.ndarray | None] | None) -> dict[str, list[float] | None]:
+    """Where a ball was detected and, when the backend knows (`true_px`), where it truly is."""
+    return {
+        "detected_px": _point(None if blob is None else np.array(blob.centre)),
+        "true_px": _point(None if true_px is None else true_px()),
+    }
+
+
 def main(args: argparse.Namespace) -> int:
     config = load(args.config, {"backend": args.backend})
     robot = open_backend(config)
@@ -66,36 +75,29 @@ def main(args: argparse.Namespace) -> int:
         frame = robot.camera.read_latest()
         detections = Segmenter(vision_params(config)).detect(frame.image, with_masks=True)
         truth = robot.truth
-        report = {
-            name: {
-                "detected_px": _point(None if blob is None else np.array(blob.centre)),
-                "true_px": _point(None if truth is None else true_px()),
-            }
-            for name, blob, true_px in (
-                ("hand", detections.hand, truth.fingertip_px if truth else None),
-                ("object", detections.object, truth.object_px if truth else None),
-            )
+        seen = {
+            "hand": _seen(detections.hand, truth.fingertip_px if truth else None),
+            "object": _seen(detections.object, truth.object_px if truth else None),
         }
         args.out.mkdir(parents=True, exist_ok=True)
         frame_path, overlay_path = args.out / "frame.png", args.out / "overlay.png"
         atomic_write_png(frame_path, frame.image)
         atomic_write_png(overlay_path, overlay(frame.image, detections))
-        report["joints_deg"] = [round(float(v), 3) for v in np.degrees(robot.arm.read().positions)]
-        report["frame"] = str(frame_path)
-        report["overlay"] = str(overlay_path)
+        joints_deg = [round(float(v), 3) for v in np.degrees(robot.arm.read().positions)]
     finally:
         robot.close()
     if args.json:
+        report = {**seen, "joints_deg": joints_deg, "frame": str(frame_path), "overlay": str(overlay_path)}
         print(json.dumps(report))
         return 0
     for name in ("hand", "object"):
-        entry = report[name]
+        entry = seen[name]
         line = f"{name:>6}: detected {entry['detected_px']}"
         if entry["true_px"] is not None:
             line += f"  true {entry['true_px']}"
             if entry["detected_px"] is not None:
                 line += f"  off by {math.dist(entry['detected_px'], entry['true_px']):.2f} px"
         print(line)
-    print(f"joints: J1 {report['joints_deg'][0]} deg, J2 {report['joints_deg'][1]} deg")
+    print(f"joints: J1 {joints_deg[0]} deg, J2 {joints_deg[1]} deg")
     print(f" frame: {frame_path}\noverlay: {overlay_path}")
     return 0

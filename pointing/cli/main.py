@@ -17,7 +17,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from hal.config_schema import ConfigError, shorten
 from hal.errors import HalError
@@ -39,9 +39,10 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but a bad flag is one line (usage is one `--help` away) and every flag's
     default is shown in its help."""
 
-    def __init__(self, *args: object, **kwargs: object) -> None:
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        # Everything is argparse's own (`add_subparsers` passes its keywords on here too).
         kwargs.setdefault("formatter_class", _HelpFormatter)
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {shorten(message)} (see {self.prog} --help)\n")

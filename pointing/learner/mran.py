@@ -43,7 +43,7 @@ import os
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypedDict
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -70,6 +70,12 @@ FORMAT_VERSION = 1
 
 class NotFittedError(RuntimeError):
     """`predict` before the first `partial_fit`: input and output sizes are still unknown."""
+
+
+class FitOptions(TypedDict, total=False):
+    """The keyword options of `MRAN.partial_fit`, for callers that pass them on."""
+
+    grow: bool
 
 
 @dataclass(frozen=True)
@@ -314,9 +320,10 @@ class MRAN:
         return B
 
     def _gradient_rows(
-        self, units: int | slice, diff: np.ndarray, r2: np.ndarray, phi: np.ndarray
+        self, units: int | slice | np.ndarray, diff: np.ndarray, r2: np.ndarray, phi: np.ndarray
     ) -> np.ndarray:
-        """Rows of B for the units selected by `units` (int or slice), given their activations."""
+        """Rows of B for the units selected by `units` (int, slice or index array), given their
+        activations."""
         m = self.n_outputs_
         sel = slice(units, units + 1) if isinstance(units, (int, np.integer)) else units
         s = self.widths_[sel]

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Unpack
 
 import numpy as np
 from pydantic import model_validator
 
-from pointing.learner.mran import MRAN, FitResult, MranFile
+from pointing.learner.mran import MRAN, FitOptions, FitResult, MranFile
 from pointing.learner.npz import nested, read_npz, write_npz
 from pointing.learner.scaling import BoxScaler, RangeScaler
 from pointing.learner.schema import AS_INT, AS_TEXT, FieldProblem, Header, Vector, validate
@@ -79,7 +79,7 @@ class SensorimotorMap:
         return self.mran.n_units_
 
     def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
-                    **options: object) -> FitResult:
+                    **options: Unpack[FitOptions]) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow).
 

@@ -31,6 +31,18 @@ class Sight:
         return None if blob is None else np.array(blob.centre, dtype=float)
 
 
+@dataclass(frozen=True)
+class ObjectSight(Sight):
+    """A sight with the object in it (what `Eyes.find_object` returns): `object_px` is never None."""
+
+    @property
+    def object_px(self) -> np.ndarray:
+        blob = self.detections.object
+        if blob is None:
+            raise ValueError("an ObjectSight is made only from detections that have the object")
+        return np.array(blob.centre, dtype=float)
+
+
 class Eyes:
     """Looks once after each movement, when the arm is at rest.
 
@@ -47,13 +59,13 @@ class Eyes:
         frame = self.camera.read_latest(self.max_age)
         return Sight(self.segmenter.detect(frame.image), frame.sequence)
 
-    def find_object(self, purpose: str) -> Sight:
+    def find_object(self, purpose: str) -> ObjectSight:
         sight = self.look()
-        if sight.object_px is None:
+        if sight.detections.object is None:
             raise VisionLost(
                 self.camera.device_name,
                 f"no object in view {purpose} (object hue range finds "
                 f"{sight.detections.object_regions} regions); check the placement and the "
                 "calibration's [vision.object] range",
             )
-        return sight
+        return ObjectSight(sight.detections, sight.frame_sequence)

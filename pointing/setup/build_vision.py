@@ -7,7 +7,7 @@ from pointing.setup.config import ColourConfig, Config
 
 
 def colour_range(colour: ColourConfig) -> ColourRange:
-    return ColourRange(tuple(colour.hue_deg), colour.saturation_min, colour.value_min)
+    return ColourRange(colour.hue_deg, colour.saturation_min, colour.value_min)
 
 
 def vision_params(config: Config) -> VisionParams:

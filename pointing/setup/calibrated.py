@@ -30,8 +30,8 @@ def defaults(config: Config) -> Defaults:
         object=colour_range(v.object),
         min_area_px=v.min_area_px,
         kernel_px=v.kernel_px,
-        limits_deg=(tuple(lim.j1), tuple(lim.j2)),  # type: ignore[arg-type]
-        rest_pose_deg=tuple(config.rest.pose_deg),  # type: ignore[arg-type]
+        limits_deg=(lim.j1, lim.j2),
+        rest_pose_deg=config.rest.pose_deg,
         rest_radius_px=config.rest.radius_px,
         eye_offset_m=config.pointing.eye_offset_m,
         cover_threshold_px=config.vision.cover_threshold_px,
@@ -42,8 +42,8 @@ def apply(config: Config, cal: Calibration, source: str) -> Config:
     """The config with the calibration's measurements in place of its own values."""
     data = config.model_dump(mode="json")
     if cal.limits is not None:
-        hardware = (tuple(config.arm.limits_deg.j1), tuple(config.arm.limits_deg.j2))
-        for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(hardware):  # type: ignore[arg-type]
+        hardware = (config.arm.limits_deg.j1, config.arm.limits_deg.j2)
+        for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(hardware):
             if not inside:
                 raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
                                   f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
