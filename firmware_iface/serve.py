@@ -13,18 +13,30 @@ from collections.abc import Sequence
 from pathlib import Path
 
 
-def parse_ids(text: str) -> tuple[int, ...]:
-    """'1,2,3' or '1-6' or a mix: '1-3,7'."""
+DYNAMIXEL_IDS = (0, 252)  # 253 is reserved and 254 is the broadcast id (Protocol 2.0)
+CANOPEN_NODES = (1, 127)  # the node ids CANopen allows
+
+
+def parse_ids(text: str, allowed: tuple[int, int] = DYNAMIXEL_IDS) -> tuple[int, ...]:
+    """'1,2,3' or '1-6' or a mix: '1-3,7'; each id within `allowed`, none twice."""
     ids: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        if "-" in part:
-            low, high = (int(v) for v in part.split("-", 1))
-            ids.extend(range(low, high + 1))
-        elif part:
-            ids.append(int(part))
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                low, high = (int(v) for v in part.split("-", 1))
+                if high - low > allowed[1] - allowed[0]:
+                    raise ValueError(f"{part} spans more ids than there are")
+                ids.extend(range(low, high + 1))
+            elif part:
+                ids.append(int(part))
+    except ValueError as exc:
+        raise ValueError(f"ids are whole numbers like 1,2,3 or 1-6, got {text!r} ({exc})") from None
     if not ids or len(set(ids)) != len(ids):
         raise ValueError(f"ids must be distinct integers, got {text!r}")
+    outside = [i for i in ids if not allowed[0] <= i <= allowed[1]]
+    if outside:
+        raise ValueError(f"ids must lie in [{allowed[0]}, {allowed[1]}], got {outside[0]}")
     return tuple(ids)
 
 

@@ -162,7 +162,8 @@ def _emulate(args: argparse.Namespace) -> int:
 
     flag = "--ids" if args.firmware == "dynamixel" else "--nodes"
     try:
-        ids = serve.parse_ids(args.ids if args.firmware == "dynamixel" else args.nodes)
+        ids = (serve.parse_ids(args.ids) if args.firmware == "dynamixel"
+               else serve.parse_ids(args.nodes, serve.CANOPEN_NODES))
     except ValueError as exc:
         raise ConfigError(flag, "", str(exc)) from None
     if args.firmware == "dynamixel":

@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(str(args.calibration), "--calibration",
                               "is not the calibration this run started with; resume without it")
         if args.config is not None or any(v is not None for v in overrides.values()) or args.episodes:
-            asked = load(args.config or directory.file(RunDirectory.CONFIG), overrides)
+            asked = (load(args.config, overrides) if args.config is not None
+                     else load(directory.file(RunDirectory.CONFIG), overrides, recorded=True))
             if args.episodes:
                 asked = _with_episodes(asked, args.episodes)
             if args.config is not None and use is not None:

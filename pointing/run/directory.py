@@ -24,7 +24,7 @@ class RunDirectory:
     CHECKPOINT = "checkpoint.npz"
     CALIBRATION = "calibration.toml"
     FIGURES = "figures"
-    LOCK = ".lock"
+    WRITER = ".writer"  # who holds the lock, while it is held
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -46,25 +46,28 @@ class RunDirectory:
 
     # --- one writer per run ------------------------------------------------------------------
     def acquire(self, flag: str) -> None:
-        """Hold an OS advisory lock on the run for the life of this process: a second writer
-        (a second `run --resume` of the same directory) is refused, naming the holder. The
-        lock goes with the process, so a killed run leaves nothing to clean up."""
-        path = self.file(self.LOCK)
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        """Hold an OS advisory lock on the run directory itself for the life of this process:
+        a second writer (a second `run --resume` of the same run) is refused, naming the
+        holder. The lock goes with the process, so a killed run leaves nothing to clean up; a
+        refused writer leaves nothing at all (the holder's name is a file only while held)."""
+        fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
             os.close(fd)
-            raise ConfigError(str(self.path), flag, f"is being written by {holder}; "
+            try:
+                holder = self.file(self.WRITER).read_text(errors="replace").strip()
+            except OSError:
+                holder = ""
+            raise ConfigError(str(self.path), flag, f"is being written by {holder or 'another process'}; "
                               "wait for it to end, or stop it first") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()} since "
-                      f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
         self._lock = fd
+        atomic_write_text(self.file(self.WRITER), f"pid {os.getpid()} on {socket.gethostname()} since "
+                                                  f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
 
     def release(self) -> None:
         if self._lock is not None:
+            self.file(self.WRITER).unlink(missing_ok=True)
             os.close(self._lock)  # closing the descriptor drops the lock
             self._lock = None
 
@@ -127,7 +130,7 @@ class RunDirectory:
         atomic_write_json(self.file(self.METRICS), metrics)
 
     # --- the event log: append-only JSON lines, cut back to the checkpoint on resume ---------
-    def open_events(self, truncate_to: int | None = None) -> None:
+@@OPEN@@
         path = self.file(self.EVENTS)
         if truncate_to is not None:
             with open(path, "r+b") as handle:
