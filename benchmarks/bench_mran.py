@@ -1,7 +1,7 @@
 """Microseconds per MRAN `partial_fit` EKF update at 10, 20 and 30 hidden units.
 
 The networks are grown on the paper's arm (2-link, L1 = 0.14 m, L2 = 0.20 m, uniform
-babbling in J1 in [30, 110] deg, J2 in [60, 180] deg, scaled as DESIGN.md section 4 says)
+babbling in J1 in [30, 110] deg, J2 in [60, 180] deg, scaled as docs/ARCHITECTURE.md, "How we read the paper" says)
 until they hold the wanted number of units; then growth is switched off (e1 = inf) so every
 timed call is one EKF step, and each call is timed on its own. Reported: the median over
 many calls (the sizes taking turns) and its ratio to the 10-unit figure, for the full EKF

@@ -12,7 +12,6 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-
 DYNAMIXEL_IDS = (0, 252)  # 253 is reserved and 254 is the broadcast id (Protocol 2.0)
 CANOPEN_NODES = (1, 127)  # the node ids CANopen allows
 

@@ -56,7 +56,7 @@ def reachable(spec: ArmSpec, point: np.ndarray) -> bool:
 
 @dataclass(frozen=True)
 class PointingCriterion:
-    """The paper's Pose 2, judged in the table plane (DESIGN.md section 4).
+    """The paper's Pose 2, judged in the table plane (docs/ARCHITECTURE.md, "How we read the paper").
 
     E is the eye point: the robot's head projected onto the table, `eye_offset` metres from
     the shoulder along the backplane, on the side the folded forearm turns toward (-x).

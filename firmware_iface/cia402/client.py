@@ -131,7 +131,7 @@ _DEFAULT_SCALING = JointScaling()  # frozen: one shared instance is the default 
 
 
 def default_joints(scaling: JointScaling = _DEFAULT_SCALING) -> tuple[JointSpec, ...]:
-    """The lab arm: J1 (node 1) and J2 (node 2) commanded, nodes 3-6 held (DESIGN section 3)."""
+    """The lab arm: J1 (node 1) and J2 (node 2) commanded, nodes 3-6 held (docs/ARCHITECTURE.md, "Contracts")."""
     deg = math.radians
     return (
         JointSpec("j1", 1, scaling, (deg(30), deg(110))),

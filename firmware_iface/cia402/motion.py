@@ -37,12 +37,12 @@ class ProfileMotion:
         limit = (accel if speeding_up else decel) * dt
         self.velocity += max(-limit, min(limit, desired - self.velocity))
         new_position = self.position + self.velocity * dt
-        if target is not None and (target - self.position) * (target - new_position) <= 0:
-            # Crossing or touching the target this step: arrive instead of overshooting,
-            # the discrete counterpart of ending the deceleration ramp exactly there.
-            if abs(self.velocity) <= decel * dt * (1.0 + 1e-9):
-                self.position, self.velocity = float(target), 0.0
-                return
+        crossing = target is not None and (target - self.position) * (target - new_position) <= 0
+        # Crossing or touching the target this step at a speed the ramp can end from: arrive
+        # instead of overshooting, the discrete counterpart of ending the deceleration there.
+        if crossing and target is not None and abs(self.velocity) <= decel * dt * (1.0 + 1e-9):
+            self.position, self.velocity = float(target), 0.0
+            return
         self.position = new_position
 
     def stop_here(self) -> None:

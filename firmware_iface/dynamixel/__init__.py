@@ -16,8 +16,24 @@ from .errors import (
 from .faults import LineFaults
 
 __all__ = [
-    "ChecksumError", "ClientStats", "DynamixelChainEmulator", "DynamixelClient", "DynamixelError",
-    "HardwareAlert", "LineFaults", "MODELS", "ManualClock", "ModelSpec", "PacketError", "PingResult",
-    "ReplySkipped", "ResponseTimeout", "StatusError", "TransientError", "X_SERIES_TABLE", "XM430_W350",
-    "radians_to_ticks", "ticks_to_radians",
+    "MODELS",
+    "XM430_W350",
+    "X_SERIES_TABLE",
+    "ChecksumError",
+    "ClientStats",
+    "DynamixelChainEmulator",
+    "DynamixelClient",
+    "DynamixelError",
+    "HardwareAlert",
+    "LineFaults",
+    "ManualClock",
+    "ModelSpec",
+    "PacketError",
+    "PingResult",
+    "ReplySkipped",
+    "ResponseTimeout",
+    "StatusError",
+    "TransientError",
+    "radians_to_ticks",
+    "ticks_to_radians",
 ]

@@ -6,7 +6,7 @@ with eta = 0.9, gamma = 0.1; Eq. (2) Boltzmann selection at temperature T, raise
 target) in pixels; s is the hand position relative to the target; each motor has a + and a
 - action.
 
-Our reading (DESIGN.md section 4):
+Our reading (docs/ARCHITECTURE.md, "How we read the paper"):
 
 * State: d = hand - target in image pixels (x right, y down), binned into `sectors`
   direction sectors times len(ring_edges_px) distance rings; index = sector * n_rings + ring.

@@ -4,7 +4,7 @@ Paper (section 3.3): Eq. (10) G(t+1) = G(t) + alpha/tau (G0 - G(t)) - S/tau with
 alpha = 0.9, G0 = 1; Eq. (9) Sat(t) is true when |G(t) - G(t - phi)| < epsilon and
 G(t) < psi, t = phi ... n, with phi = 5, psi = 0.1, epsilon = 0.02.
 
-Our reading (DESIGN.md section 4):
+Our reading (docs/ARCHITECTURE.md, "How we read the paper"):
 
 * The equation wins over the sentence beside it: S = 1 (a repeated, familiar stimulus)
   makes G fall, S = 0 (a novel one) lets it recover toward G0.

@@ -5,7 +5,8 @@ f(x) = a0 + sum_k a_k exp(-|x - mu_k|^2 / s_k^2), starting with no hidden units.
 added when all three growth tests hold -- Eq. (6) ||e|| > e1, Eq. (7) the RMS of ||e|| over
 the last M samples > e2, Eq. (8) the distance to the nearest centre > e3, with
 e3 = max(0.4 * 0.999^n, 0.07) -- otherwise one EKF step adjusts the parameters. The paper
-gives e1, e2 and the e3 schedule; everything else here is our reading (DESIGN.md section 4):
+gives e1, e2 and the e3 schedule; everything else here is our reading (docs/ARCHITECTURE.md,
+"How we read the paper"):
 
 * a0 starts at 0 (not at the first sample's output), so the first sample always grows the
   first unit, whose weight is then that sample's target.
@@ -182,7 +183,7 @@ class MRAN:
     `error_window_` (squared error norms), `prune_counts_`, and `bias_`, `weights_`,
     `centers_`, `widths_`, which are views into `theta_` (writable; a growth or a prune
     replaces `theta_`, so take them afresh after `partial_fit`). Defaults: e1, e2 and the
-    e3 schedule are the paper's; window (M), kappa, p0, q0 and r are ours (DESIGN.md
+    e3 schedule are the paper's; window (M), kappa, p0, q0 and r are ours (docs/ARCHITECTURE.md
     section 4).
     """
 

@@ -1,6 +1,6 @@
 """Affine scalings between the robot's units and the MRAN's.
 
-Our reading (DESIGN.md section 4; the paper does not say how it scales): the MRAN sees the
+Our reading (docs/ARCHITECTURE.md, "How we read the paper"; the paper does not say how it scales): the MRAN sees the
 workspace box in pixels mapped to [-1, 1]^2 and produces each joint's range mapped to
 [0, 1]. The paper's thresholds e1, e2, e3 are only meaningful in such units: e3 = 0.4 is a
 fifth of the box's side, e1 = 0.05 is 4 deg on J1's 80 deg range.

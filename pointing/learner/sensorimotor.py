@@ -2,7 +2,7 @@
 
 Paper (section 3.2.4): an MRAN maps the hand's image position P_hand(x, y) to motor values
 (j1, j2); trained on (P_hand, joints) while babbling and reaching, then on
-(P_target, joints) pointing patterns. Our reading (DESIGN.md section 4): the MRAN works in
+(P_target, joints) pointing patterns. Our reading (docs/ARCHITECTURE.md, "How we read the paper"): the MRAN works in
 scaled units, inputs being the workspace box in pixels mapped to [-1, 1]^2 and outputs each
 joint's range mapped to [0, 1]; predictions are clipped to the joint limits because the
 network's output is not bounded.

@@ -1,7 +1,7 @@
 """What the learner must know of its camera, in pixels: the MRAN's input box (the reachable
 workspace as the camera sees it) and where its eye point appears.
 
-DESIGN.md maps the workspace box to [-1, 1]; only with that scaling do the paper's growth
+docs/ARCHITECTURE.md maps the workspace box to [-1, 1]; only with that scaling do the paper's growth
 thresholds give its neuron counts. The box comes from the config or the calibration when
 given; on a backend that knows its own camera (the sim) it is measured from the arm's
 kinematics, and a real arm without a calibrated box is refused rather than guessed. The eye

@@ -13,6 +13,7 @@ import pytest
 from hal.registry import BACKENDS, open_robot
 from pointing.setup.config import load, robot_spec
 
+
 def _open(name: str):
     needs = BACKENDS[name].device_env
     if needs and not os.environ.get(needs):

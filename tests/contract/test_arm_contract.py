@@ -1,4 +1,4 @@
-"""The HAL arm contract (DESIGN.md section 3), the same for every backend."""
+"""The HAL arm contract (docs/ARCHITECTURE.md, "Contracts"), the same for every backend."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ from hal.config_schema import ConfigError
 from pointing.learner.mran import MRAN, NotFittedError, read_npz
 from pointing.learner.scaling import BoxScaler, RangeScaler
 
-# --- the paper's arm, in the MRAN's scaled units (DESIGN.md section 4) ------------------------
+# --- the paper's arm, in the MRAN's scaled units (docs/ARCHITECTURE.md, "How we read the paper") ---
 
 L1, L2 = 0.14, 0.20
 LIMITS = ((math.radians(30), math.radians(110)), (math.radians(60), math.radians(180)))
