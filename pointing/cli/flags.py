@@ -49,11 +49,12 @@ def _allowed(low: float | None, high: float | None, low_open: bool, high_open: b
     return f"{left}{_number(low, '-inf')}, {_number(high, 'inf')}{right}"
 
 
-def int_of(model: type[pydantic.BaseModel], field: str) -> Callable[[str], int]:
-    """An integer within the bounds the schema gives `model.field`."""
-    low, high, low_open, high_open = _bounds(model, field)
+def int_of(model: Callable[[], type[pydantic.BaseModel]], field: str) -> Callable[[str], int]:
+    """An integer within the bounds the schema gives `model().field`; the model is looked up
+    only when a value is parsed."""
 
     def parse(text: str) -> int:
+        low, high, low_open, high_open = _bounds(model(), field)
         try:
             value = int(text, 10)
         except ValueError:

@@ -15,14 +15,17 @@ import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from hal.config_schema import ConfigError, shorten
 from hal.errors import HalError
 from hal.registry import BACKENDS
-from pointing.cli.flags import finite_float
+from pointing.cli.flags import finite_float, int_of
+
+if TYPE_CHECKING:
+    import pydantic
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -88,11 +91,56 @@ def _parser() -> argparse.ArgumentParser:
     can_.add_argument("--nodes", default="1-6", help="node ids, e.g. 1-6")
 
     from pointing.cli import calibrate_cmd
-    from pointing.cli.run_cmd import add_parsers
-
-    add_parsers(sub, _add_common)
+    _add_run_parsers(sub, _add_common)
     calibrate_cmd.add_parser(sub, _add_common)
     return parser
+
+
+def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argparse.ArgumentParser], None]) -> None:
+    """`run`, `evaluate` and `plots`; the flags' bounds are the config schema's, looked up when parsed."""
+    p = sub.add_parser("run", help="run the whole developmental experiment")
+    add_common(p)
+    p.add_argument("--seed", type=int_of(_config_model, "seed"),
+                   help="seeds the world, the learner and the demonstrator (default: the config's, 0)")
+    p.add_argument("--episodes", type=int_of(_learner_model, "episodes"),
+                   help="pointing episodes, one out-of-reach object each (default: the config's, 30)")
+    p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--calibration", type=Path, metavar="FILE", help="calibration.toml from `pointing calibrate`")
+    p.add_argument("--accept-calibration", action="store_true",
+                   help="use the calibration even though it was made with other devices")
+
+    p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    p.add_argument("--seed", type=int_of(_evaluation_model, "seed"),
+                   help="the evaluation's own seed (default: the run config's evaluation.seed, 1000)")
+    p.add_argument("--reach-targets", type=int_of(_evaluation_model, "reach_targets"),
+                   help="fresh reachable targets (default: the run config's, 200)")
+    p.add_argument("--point-targets", type=int_of(_evaluation_model, "point_targets"),
+                   help="fresh out-of-reach targets (default: the run config's, 200)")
+    p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
+
+    p = sub.add_parser("plots", help="redraw the figures of a run")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+
+
+# The schema is imported when a flag is parsed, not when the parser is built: `--help` stays quick.
+def _config_model() -> type[pydantic.BaseModel]:
+    from pointing.setup.config import Config
+
+    return Config
+
+
+def _learner_model() -> type[pydantic.BaseModel]:
+    from pointing.setup.config import LearnerConfig
+
+    return LearnerConfig
+
+
+def _evaluation_model() -> type[pydantic.BaseModel]:
+    from pointing.setup.config import EvaluationConfig
+
+    return EvaluationConfig
 
 
 def main(argv: Sequence[str] | None = None) -> int:

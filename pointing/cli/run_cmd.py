@@ -6,7 +6,6 @@ import argparse
 import json
 import logging
 import sys
-from pathlib import Path
 from typing import Any
 
 from rich.console import Console
@@ -14,7 +13,6 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from hal.config_schema import ConfigError
-from pointing.cli.flags import int_of
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.run import checkpoint as ckpt
 from pointing.run import figures, paper_check
@@ -23,7 +21,7 @@ from pointing.run.evaluation import evaluate
 from pointing.run.experiment import Experiment, Learner
 from pointing.run.runner import Runner, Stopped, default_out
 from pointing.setup.calibrated import apply, load_use
-from pointing.setup.config import Config, EvaluationConfig, LearnerConfig, config_hash, load, with_values
+from pointing.setup.config import Config, config_hash, load, with_values
 
 # Progress and notes go to stderr; the summary, what a script may want to keep, to stdout.
 console = Console(stderr=True)
@@ -159,6 +157,15 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
             ("eval: pointing success", e["pointing_success_rate"], "≥ 0.90"),
             ("eval: pointing angle error mean deg", e["pointing_angle_error_deg"]["mean"], ""),
         ]
+    # What went wrong on the backend's lines and was retried or survived, one row per line.
+    lines: dict[str, dict[str, int]] = m.get("line_faults") or {}
+    if not lines:
+        rows.append(("line faults", "none (no line)", ""))
+    for line, counts in lines.items():
+        seen = ", ".join(f"{name.replace('_', ' ')} {value}" for name, value in counts.items()
+                         if value and name != "requests")
+        of = f" of {counts['requests']} requests" if "requests" in counts else ""
+        rows.append((f"line faults ({line})", (seen or "none") + of, "counted, survived"))
     for name, value, target in rows:
         table.add_row(name, str(value), target)
     out.print(table)
@@ -207,30 +214,3 @@ def plots_cmd(args: argparse.Namespace) -> int:
     for path in figures.draw_all(metrics, directory.figures):
         print(path)
     return 0
-
-
-def add_parsers(sub: argparse._SubParsersAction, add_common: Any) -> None:
-    p = sub.add_parser("run", help="run the whole developmental experiment")
-    add_common(p)
-    p.add_argument("--seed", type=int_of(Config, "seed"), help="seeds the world, the learner and the demonstrator "
-                   "(default: the config's, 0)")
-    p.add_argument("--episodes", type=int_of(LearnerConfig, "episodes"),
-                   help="pointing episodes, one out-of-reach object each (default: the config's, 30)")
-    p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
-    p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
-    p.add_argument("--calibration", type=Path, metavar="FILE", help="calibration.toml from `pointing calibrate`")
-    p.add_argument("--accept-calibration", action="store_true",
-                   help="use the calibration even though it was made with other devices")
-
-    p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
-    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
-    p.add_argument("--seed", type=int_of(EvaluationConfig, "seed"),
-                   help="the evaluation's own seed (default: the run config's evaluation.seed, 1000)")
-    p.add_argument("--reach-targets", type=int_of(EvaluationConfig, "reach_targets"),
-                   help="fresh reachable targets (default: the run config's, 200)")
-    p.add_argument("--point-targets", type=int_of(EvaluationConfig, "point_targets"),
-                   help="fresh out-of-reach targets (default: the run config's, 200)")
-    p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
-
-    p = sub.add_parser("plots", help="redraw the figures of a run")
-    p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
