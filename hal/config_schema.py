@@ -151,6 +151,10 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(source, "", f"cannot be read as UTF-8 text ({exc.__class__.__name__})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, "", f"malformed TOML: {exc}") from None
+    except ConfigError:
+        raise
+    except ValueError as exc:  # tomllib's int(): more digits than Python converts (4300)
+        raise ConfigError(source, "", f"malformed TOML: {exc}") from None
     except RecursionError:
         raise ConfigError(source, "", f"nested deeper than {MAX_DEPTH} levels") from None
     check_depth(data, source)

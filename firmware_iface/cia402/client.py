@@ -39,6 +39,7 @@ from typing import Any, TypeVar
 import can
 import canopen
 from canopen.emcy import EmcyError
+from canopen.objectdictionary import ObjectDictionaryError
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from . import codec
@@ -483,8 +484,9 @@ class Cia402Client:
                 return action()
             except SdoAbortedError as exc:
                 raise Cia402SdoError(nid, f"{what}: drive aborted ({exc})", exc.code) from None
-            except (SdoCommunicationError, struct.error) as exc:
-                # struct.error: a reply of the wrong shape (a stale, delayed one); retry.
+            except (SdoCommunicationError, struct.error, ObjectDictionaryError) as exc:
+                # struct.error, ObjectDictionaryError: a reply of the wrong shape or size for
+                # the object (a stale, delayed one, or a corrupted frame); retry.
                 last = exc
                 self.sdo_retries[nid] += 1
             except can.CanError as exc:

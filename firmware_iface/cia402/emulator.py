@@ -67,6 +67,7 @@ FAULT_KINDS = {
     "following_error": (EMCY_FOLLOWING_ERROR, ERR_PROFILE),
 }
 _MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}  # mapping parameter -> its communication one
+PDO_COB_ID_EXTENDED = 0x20000000  # bit 29 of a PDO's COB-ID entry: a 29-bit identifier
 
 
 def _node_id(node: canopen.LocalNode) -> int:
@@ -220,6 +221,10 @@ class EmulatedDrive:
                 raise SdoAbortedError(ABORT_PDO_TOO_LONG)
             if subindex > 0 and value:
                 self._validate_mapping_entry(value)
+        elif index in _MAPPING_PAIRS.values() and subindex == 1 and value & PDO_COB_ID_EXTENDED:
+            # CiA 301: bit 29 asks for a 29-bit identifier, which these drives do not speak;
+            # stored, it would stop the drive from recognising its own PDOs.
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
         elif index == 0x6060 and value not in (MODE_NONE, MODE_PROFILE_POSITION):
             raise SdoAbortedError(ABORT_VALUE_RANGE)
 

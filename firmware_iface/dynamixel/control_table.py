@@ -31,6 +31,18 @@ class Register:
     def end(self) -> int:
         return self.address + self.size
 
+    @property
+    def lowest(self) -> int:
+        return -(1 << (8 * self.size - 1)) if self.signed else 0
+
+    @property
+    def highest(self) -> int:
+        return (1 << (8 * self.size - (1 if self.signed else 0))) - 1
+
+    def saturate(self, value: float) -> int:
+        """`value` moved into what the register can hold (and rounded, when not whole)."""
+        return round(min(max(value, self.lowest), self.highest))
+
     def encode(self, value: int) -> bytes:
         return int(value).to_bytes(self.size, "little", signed=self.signed)
 
@@ -176,7 +188,7 @@ def ticks_to_radians(ticks: int, spec: ModelSpec = XM430_W350) -> float:
 
 
 def radians_to_ticks(radians: float, spec: ModelSpec = XM430_W350) -> int:
-    return int(round(radians * spec.ticks_per_rev / (2.0 * math.pi))) + spec.centre_tick
+    return round(radians * spec.ticks_per_rev / (2.0 * math.pi)) + spec.centre_tick
 
 
 def velocity_units_to_ticks_per_s(units: int, spec: ModelSpec = XM430_W350) -> float:

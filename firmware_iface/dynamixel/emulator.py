@@ -7,22 +7,25 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import select
 import struct
 import threading
 import time
 import tty
-from collections.abc import Callable, Iterable
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
 
 from . import protocol
 from .control_table import XM430_W350, ModelSpec
 from .errors import DynamixelError
 from .faults import LineFaults
 from .protocol import BROADCAST_ID, Packet, PacketDecoder
-from .servo_model import DATA_LENGTH, HW_OVERLOAD_BIT, OK, EmulatedServo, GoalRecord
+from .servo_model import DATA_LENGTH, HW_OVERLOAD_BIT, OK, RESULT_FAIL, EmulatedServo, GoalRecord
 
 INSTRUCTION_ERROR = 2
+logger = logging.getLogger(__name__)
 
 
 class ManualClock:
@@ -63,6 +66,13 @@ class DynamixelChainEmulator:
 
     Records: `goal_log` holds every goal position received, as received and as applied, so a
     test can prove nothing outside the limits reached the wire; `servos` gives each servo.
+
+    The chain never stops serving: a mangled instruction is dropped unanswered, as on the real
+    bus, and counted in `dropped_frames`, and so is a frame the line falls silent in (for the
+    serving thread's 20 ms poll); a fault of the emulator itself while it handles a
+    packet (a bug, never the host's) is counted by type in `handler_faults`, kept in
+    `last_handler_fault` and logged, and the packet gets a status packet with error
+    'result_fail' (a unicast instruction to a servo on the chain) or no reply at all.
     """
 
     def __init__(
@@ -82,6 +92,9 @@ class DynamixelChainEmulator:
         ]
         self.lock = threading.RLock()
         self.handled = 0  # instruction packets handled (for a caller that must wait for them)
+        self.dropped_frames = 0  # mangled instructions (bad CRC, length or id), left unanswered
+        self.handler_faults: Counter[str] = Counter()  # the emulator's own faults, by exception type
+        self.last_handler_fault: Exception | None = None
         self._handled_changed = threading.Condition(self.lock)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -121,13 +134,48 @@ class DynamixelChainEmulator:
             return self._handled_changed.wait_for(lambda: self.handled >= count, timeout_s)
 
     def handle(self, packet: Packet) -> list[bytes]:
-        """The status frames the chain sends back for one instruction packet (no line faults)."""
+        """The status frames the chain sends back for one instruction packet (no line faults).
+        Never raises: see the class doc for what a fault of the emulator becomes."""
         with self.lock:
             try:
                 return self._handle(packet)
+            except Exception as exc:  # noqa: BLE001 - the chain must keep serving whatever happens
+                return self._handler_fault(packet, exc)
             finally:
                 self.handled += 1
                 self._handled_changed.notify_all()
+
+    def _handler_fault(self, packet: Packet, exc: Exception) -> list[bytes]:
+        self.handler_faults[type(exc).__name__] += 1
+        self.last_handler_fault = exc
+        logger.warning("fault of the emulator while handling %s (counted in handler_faults)", packet, exc_info=exc)
+        # The Status Return Level the instruction's own reply needs (see `_reply`).
+        level = {protocol.PING: 0, protocol.READ: 1, protocol.WRITE: 2, protocol.REBOOT: 2}.get(packet.instruction)
+        if packet.id == BROADCAST_ID or level is None:
+            return []
+        servo = next((s for s in self.servos if s.id == packet.id), None)
+        if servo is None:
+            return []
+        try:
+            reply = self._reply(servo, RESULT_FAIL, level=level)
+        except Exception:  # noqa: BLE001 - not even an error status: the reply is dropped
+            return []
+        return [] if reply is None else [reply]
+
+    def feed(self, data: bytes) -> Iterator[bytes]:
+        """The status frames the chain sends back for `data`, the bytes as they came off the line
+        (no line faults): what the serving thread does with every read from the pseudo-terminal.
+        Split frames are kept until the rest arrives; never raises."""
+        self._decoder.feed(data)
+        while True:
+            try:
+                packet = self._decoder.next_packet()
+            except DynamixelError:
+                self.dropped_frames += 1  # a mangled instruction gets no answer, as on the real bus
+                continue
+            if packet is None:
+                return
+            yield from self.handle(packet)
 
     def _handle(self, packet: Packet) -> list[bytes]:
         with self.lock:
@@ -203,24 +251,23 @@ class DynamixelChainEmulator:
     def _serve_once(self, wait_s: float) -> None:
         ready, _, _ = select.select([self._master], [], [], wait_s)
         if not ready:
+            if self._decoder.pending:
+                # The line went quiet inside a frame: like a servo's reception timeout, the
+                # part received is dropped, so noise that looked like the start of a long frame
+                # cannot swallow the next instructions while it waits for the rest.
+                self._decoder.clear()
+                self.dropped_frames += 1
             return
         try:
-            self._decoder.feed(os.read(self._master, 4096))
+            data = os.read(self._master, 4096)
         except BlockingIOError:
             return
-        while True:
-            try:
-                packet = self._decoder.next_packet()
-            except DynamixelError:
-                continue  # a mangled instruction gets no answer, as on the real bus
-            if packet is None:
-                return
-            for frame in self.handle(packet):
-                out, wait = self.faults.apply(frame)
-                if wait:
-                    time.sleep(wait)
-                if out is not None:
-                    self._write(out)
+        for frame in self.feed(data):
+            out, wait = self.faults.apply(frame)
+            if wait:
+                time.sleep(wait)
+            if out is not None:
+                self._write(out)
 
     def _write(self, frame: bytes) -> None:
         try:

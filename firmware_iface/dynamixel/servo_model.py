@@ -66,9 +66,11 @@ class EmulatedServo:
         reg = self.spec.table[name]
         return reg.decode(bytes(self.memory[reg.address : reg.end]))
 
-    def _set(self, name: str, value: int) -> None:
+    def _set(self, name: str, value: float) -> None:
+        # What the servo computes (a position, a velocity) saturates at what its register
+        # holds: extreme limits or velocities must not make the model raise.
         reg = self.spec.table[name]
-        self.memory[reg.address : reg.end] = reg.encode(value)
+        self.memory[reg.address : reg.end] = reg.encode(reg.saturate(value))
 
     @property
     def id(self) -> int:
@@ -127,12 +129,14 @@ class EmulatedServo:
         if "goal_position" in names:
             received = value("goal_position")
             low, high = self.get("min_position_limit"), self.get("max_position_limit")
-            applied = min(max(received, low), high)
+            goal = table["goal_position"]
+            # The limit registers are unsigned and the goal signed: limits beyond the goal's
+            # range (0xFFFFFFFF) clamp to the furthest goal the register can hold.
+            applied = goal.saturate(min(max(received, low), high))
             refused = applied != received and self.refuse_out_of_limit
             self.goal_log.append(GoalRecord(self.id, received, None if refused else applied, self.clock()))
             if refused:
                 return DATA_LIMIT
-            goal = table["goal_position"]
             staged[goal.address : goal.end] = goal.encode(applied)
         return OK
 
@@ -169,7 +173,7 @@ class EmulatedServo:
             step = max(-speed * dt, min(speed * dt, goal - self.position))
             self.position += step
             velocity = step / dt
-        self._set("present_position", round(self.position))
-        self._set("present_velocity", round(velocity / velocity_units_to_ticks_per_s(1, self.spec)))
+        self._set("present_position", self.position)
+        self._set("present_velocity", velocity / velocity_units_to_ticks_per_s(1, self.spec))
         still_far = abs(goal - self.position) > self.get("moving_threshold")
         self._set("moving", int(moving and still_far))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import os
-import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -39,9 +38,10 @@ def read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         npz = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        raise ConfigError(source, "(archive)", f"not a readable .npz file, truncated or damaged ({_one_line(exc)})") \
-            from None
+    except Exception as exc:  # noqa: BLE001 - zipfile and numpy raise many kinds (NotImplementedError for an
+        # unknown zip version, BadZipFile, ValueError, EOFError...): all mean the same to a reader
+        raise ConfigError(source, "(archive)", f"not a readable .npz file, truncated or damaged "
+                                               f"({exc.__class__.__name__}: {_one_line(exc)})") from None
     if not isinstance(npz, np.lib.npyio.NpzFile):
         raise ConfigError(source, "(archive)", "a bare .npy array, not an .npz archive")
     out: dict[str, np.ndarray] = {}

@@ -94,8 +94,13 @@ def _array(kind: str, ndim: int) -> Callable[[Any], np.ndarray]:
         _kind_of(value, kind)
         if value.ndim != ndim:
             raise ValueError(f"has shape {value.shape}, expected a {ndim}-D array")
-        if kind == "f" and not np.all(np.isfinite(value)):
-            raise ValueError("holds non-finite values; only finite numbers are allowed")
+        if kind == "f":
+            # As float64, the type every reader computes in: numpy's linear algebra refuses
+            # float16 and long double, and a long double beyond float64 becomes inf, refused below.
+            with np.errstate(over="ignore"):
+                value = value.astype(np.float64, copy=False)
+            if not np.all(np.isfinite(value)):
+                raise ValueError("holds non-finite values; only finite numbers are allowed")
         return value
 
     return check
