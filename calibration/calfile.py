@@ -12,14 +12,14 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import tomli_w
 
+from calibration.schema import Calibration
 from hal.config_schema import ConfigError, read_toml, validate
 from hal.files import atomic_write_text
-from calibration.schema import Calibration
 
 HEADER = "# calibration.toml: written by `pointing calibrate`; edit with the wizard, not by hand.\n"
 
@@ -36,7 +36,7 @@ def sealed(calibration: Calibration) -> Calibration:
 
 
 def now_utc() -> str:
-    return datetime.now(timezone.utc).replace(microsecond=0).isoformat()
+    return datetime.now(UTC).replace(microsecond=0).isoformat()
 
 
 def read(path: Path, check_hash: bool = True) -> Calibration:
@@ -72,7 +72,7 @@ def _previous_name(path: Path) -> Path:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         stamp = ""
     if not isinstance(stamp, str) or not stamp:
-        stamp = datetime.fromtimestamp(path.stat().st_mtime, timezone.utc).isoformat()
+        stamp = datetime.fromtimestamp(path.stat().st_mtime, UTC).isoformat()
     stamp = "".join(c if c.isalnum() or c in "-" else "-" for c in stamp.split("+")[0])
     candidate = path.with_name(f"{path.stem}.{stamp}{path.suffix}")
     n = 1

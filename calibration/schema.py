@@ -43,14 +43,17 @@ class JointLimitsCal(Strict):
     j1_deg: ShoulderRangeDeg
     j2_deg: ElbowRangeDeg
 
-    def against(self, hardware: tuple[tuple[float, float], ...]) -> list[tuple[str, tuple[float, float], tuple[float, float], bool]]:
+    def against(
+        self, hardware: tuple[tuple[float, float], ...]
+    ) -> list[tuple[str, tuple[float, float], tuple[float, float], bool]]:
         """Per joint: (name, these limits, the hardware's, whether these lie inside them)."""
         return [(name, (lo, hi), (hlo, hhi), hlo - 1e-6 <= lo and hi <= hhi + 1e-6)
                 for name, (lo, hi), (hlo, hhi) in zip(("j1", "j2"), (self.j1_deg, self.j2_deg), hardware)]
 
 
 class WorkspaceCal(Strict):
-    box_px: tuple[float, float, float, float] = Field(description="x_min, y_min, x_max, y_max of the reachable workspace, px")
+    box_px: tuple[float, float, float, float] = Field(
+        description="x_min, y_min, x_max, y_max of the reachable workspace, px")
     plane_to_image: tuple[tuple[float, float, float], ...] = Field(
         description="3x3 homography from the arm's plane (table metres) to pixels, fitted to the sweep"
     )
@@ -122,5 +125,6 @@ class Calibration(Strict):
             for name, value, (lo, hi) in zip(("j1", "j2"), self.rest.pose_deg,
                                              (self.limits.j1_deg, self.limits.j2_deg)):
                 if not lo <= value <= hi:
-                    raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside limits.{name}_deg [{lo:g}, {hi:g}]")
+                    raise ValueError(f"rest.pose_deg: {name} = {value:g} deg lies outside "
+                                     f"limits.{name}_deg [{lo:g}, {hi:g}]")
         return self

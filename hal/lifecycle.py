@@ -88,7 +88,7 @@ class Lifecycle:
     def _on_close(self) -> None:
         pass
 
-    def __enter__(self):  # noqa: ANN204 - returns the subclass
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -27,6 +27,7 @@ from hal.geometry import PointingCriterion
 from hal.spec import ArmSpec, CameraSpec, SafetySpec
 from hal.truth import GroundTruth, Resumable
 
+
 @dataclass(frozen=True)
 class RobotSpec:
     """Everything a backend needs to know about the robot, in SI units."""
@@ -127,7 +128,8 @@ def backend(name: str) -> BackendDescriptor:
     try:
         return BACKENDS[name]
     except KeyError:
-        raise ConfigError("--backend", name, f"no such backend in this build (allowed: {', '.join(BACKENDS)})") from None
+        allowed = ", ".join(BACKENDS)
+        raise ConfigError("--backend", name, f"no such backend in this build (allowed: {allowed})") from None
 
 
 def open_robot(name: str, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:

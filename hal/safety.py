@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,7 +27,17 @@ from hal.lifecycle import LifecycleState
 from hal.spec import ArmSpec, SafetySpec
 from hal.types import CommandResult, JointState
 
-__all__ = ["MoveResult", "SafeArm"]
+__all__ = ["Motion", "MoveResult", "SafeArm"]
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the next rate-limited step depends on: the set-point last sent (rad) and when it
+    was sent (s, on the arm's clock). A run that stops in mid-course keeps it, so that its
+    resume takes the very step the uninterrupted run would have taken (`restore_motion`)."""
+
+    setpoint: tuple[float, ...]
+    sent_at: float
 
 
 class SafeArm:
@@ -105,6 +116,44 @@ class SafeArm:
         with self._lock:
             self.arm.deactivate()
             self._watchdog_armed = False
+
+    def motion(self) -> Motion | None:
+        """The motion state now (None before the first activation)."""
+        with self._lock:
+            if self._setpoint is None:
+                return None
+            return Motion(tuple(float(v) for v in self._setpoint), float(self._last_sent_time))
+
+    def restore_motion(self, motion: Motion) -> bool:
+        """Put back a motion state `motion()` gave, right after `activate()`, so that the next
+        step is the one the arm would have taken had it never stopped. Only when the arm
+        stands where that set-point holds it (within the arrival tolerance, every joint) and
+        the set-point is inside the limits: an arm that was moved meanwhile stays seeded from
+        where it is, as activation left it, and nothing jumps. The set-point is sent again
+        (a move shorter than the tolerance); a send time later than the clock's now (another
+        clock's) counts as now. Returns whether the state was put back."""
+        with self._lock:
+            self.arm.require(LifecycleState.ACTIVE, action="restore the motion state")
+            setpoint = np.array(motion.setpoint, dtype=float)
+            if setpoint.shape != (len(self.limits),) or not np.all(np.isfinite(setpoint)):
+                return False
+            low, high = self._bounds()
+            if np.any(setpoint < low) or np.any(setpoint > high):
+                return False
+            measured = self.arm.read().positions
+            if not np.all(np.abs(measured - setpoint) <= self.safety.arrival_tolerance):
+                return False
+            self.arm.command(setpoint)
+            self._setpoint = setpoint
+            self._last_sent_time = min(float(motion.sent_at), self.arm.clock.now())
+            return True
+
+    def line_counters(self) -> dict[str, dict[str, int]]:
+        """What went wrong on the backend's lines, and was retried or survived, by line
+        (the Dynamixel bus, the CAN bus): counters since the backend was opened. A backend
+        without a line (the simulator) has none."""
+        counters = getattr(self.arm, "line_counters", None)
+        return counters() if callable(counters) else {}
 
     def close(self) -> None:
         self._watchdog_stop.set()
@@ -197,7 +246,7 @@ class SafeArm:
                 state = self.arm.read()
                 self.check_held(state)
                 arrived = np.all(np.abs(state.positions - goal) <= tolerance)
-                if arrived and np.array_equal(self._setpoint, goal):
+                if arrived and self._setpoint is not None and np.array_equal(self._setpoint, goal):
                     self._watchdog_armed = False
                     return MoveResult(state, target)
                 if clock.now() > deadline:

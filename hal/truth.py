@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -44,4 +44,20 @@ class Resumable(Protocol):
         ...
 
     def restore(self, snapshot: dict) -> None:
+        ...
+
+
+@runtime_checkable
+class FaultDrills(Protocol):
+    """A simulated world that stages device faults (the sim's `fail_camera_at_tick`,
+    `fail_arm_at_tick`, and the emulated lines' seeded noise). A lab has no such thing."""
+
+    def at_tick(self, tick: int) -> None:
+        """The run's tick, as it starts."""
+        ...
+
+    def fresh_noise(self) -> None:
+        """Draw the emulated lines' noise afresh instead of from its seed: in a session that
+        repeats what an earlier one did (a resume, an evaluation run again), so that a reply
+        lost there is not lost again each time."""
         ...

@@ -27,6 +27,9 @@ class SimCamera(Camera):
 
     def _grab(self) -> tuple[np.ndarray, float]:
         self.frames += 1
+        if self.world.faults.camera_failed:
+            raise DeviceFault(self.device_name, f"camera disappeared at tick {self.world.faults.camera_at} "
+                                                "(fault injected by [sim] fail_camera_at_tick)")
         if self.fault_after and self.frames > self.fault_after:
             raise DeviceFault(self.device_name, f"camera disappeared (fault injected after "
                                                 f"{self.fault_after} frames by {FAULT_AFTER_ENV})")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -82,6 +83,34 @@ class ScriptedDemonstrator(Demonstrator):
         self.world.place_object(self.last_push)
         self.pushes += 1
         return True
+
+    def note(self) -> dict[str, Any]:
+        """Where the object is now (table metres; None: off the table), and the target and
+        pointing pose of the last placement: what `place_again` needs to make it again."""
+        return {"xy": _listed(self.world.object_xy()), "target": _listed(self.last_target),
+                "pose": _listed(self.last_pose)}
+
+    def place_again(self, placement: Placement, *, handed_over: bool, note: Mapping[str, Any] | None,
+                    seen_px: Sequence[float] | None = None) -> None:
+        """The object back where `note` says, drawing nothing; without a note (a run that
+        did not record one), a new placement of the kind asked, handed over beside the
+        hand where the arm stands now if it had been."""
+        placement = Placement(placement)
+        if note is None:
+            self.place(placement)
+            if handed_over:
+                self.last_push = self.handover_point(self.world.arm.read()[0])
+                self.world.place_object(self.last_push)
+            return
+        xy = _array(note.get("xy"))
+        if xy is None:
+            self.world.remove_object()
+        else:
+            self.world.place_object(xy)
+        self.last_placement = placement
+        self.last_target, self.last_pose = _array(note.get("target")), _array(note.get("pose"))
+        if handed_over:
+            self.last_push = xy
 
     def handover_point(self, joints: np.ndarray) -> np.ndarray:
         hand = forward(self.spec.arm, joints)

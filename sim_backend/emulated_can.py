@@ -27,6 +27,7 @@ as in `[can]`, and seeded SDO faults).
 from __future__ import annotations
 
 import itertools
+import random
 import time
 from typing import Any
 
@@ -230,6 +231,19 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             drive.faults.sdo_drop_rate = drives.sdo_drop_rate
             drive.faults.sdo_delay_rate = drives.sdo_delay_rate
         bridge = DriveBridge(world, emulator, arm, host_bus, drive_bus, emu_clock)
+        drives_of = emulator
+
+        def drives_go_silent() -> None:  # [sim] fail_arm_at_tick: the drives leave the bus
+            for drive in drives_of.drives.values():
+                drive.faults.bus_off = True
+
+        world.faults.on_arm_failure.append(drives_go_silent)
+
+        def fresh_noise(seed: int) -> None:  # as for serial-emu: a repeated session's own noise
+            for node_id, drive in drives_of.drives.items():
+                drive.faults.rng = random.Random(seed * 1000 + node_id)
+
+        world.faults.on_fresh_noise.append(fresh_noise)
         clock.bridge = bridge
         bridge.push_actual()
         safe = SafeArm(arm, spec.safety)

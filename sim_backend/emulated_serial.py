@@ -16,7 +16,8 @@ client's reply timeouts stay in wall time; a reply that misses one is retried, w
 counters but not the motion, so a run is repeatable step for step.
 
 Config: the `[sim]` section as for `sim`, plus `[sim.dynamixel]` (ids and calibration as in
-`[serial]`, and seeded line faults).
+`[serial]`, and seeded line faults). `fault_seed` seeds the faults of a run's first session;
+a resumed session and the evaluation draw theirs afresh (`hal.truth.FaultDrills.fresh_noise`).
 """
 
 from __future__ import annotations
@@ -157,6 +158,15 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             **chain.arm_kwargs(),
         )
         bridge = ServoBridge(world, emulator, dynamixel.calibration, frames)
+        line = emulator.faults
+
+        def line_goes_silent() -> None:  # [sim] fail_arm_at_tick: no servo answers any more
+            line.drop_p = 1.0
+
+        world.faults.on_arm_failure.append(line_goes_silent)
+        # The line's noise is not part of the world: a session that repeats an earlier one's
+        # work draws it afresh, or a reply lost there would be lost again on every resume.
+        world.faults.on_fresh_noise.append(line.reseed)
         clock = BridgedClock(world, bridge)
         dynamixel.clock = clock
         emulator.start()

@@ -59,6 +59,18 @@ class Options(Strict):
         description="the scripted demonstrator reacts when the angle at the eye is within this; unset = pointing.angle_tolerance_deg (ours)",
     )
 
+    fail_camera_at_tick: int | None = Field(
+        None, ge=1, lt=2**31,
+        description="drill: the camera fails (a DeviceFault, as when unplugged) from this tick of the run on, "
+                    "in a session that started before it, so the run resumes past it; unset = never (ours)",
+    )
+    fail_arm_at_tick: int | None = Field(
+        None, ge=1, lt=2**31,
+        description="drill: the arm stops answering from this tick on, as fail_camera_at_tick (sim: a "
+                    "DeviceFault; serial-emu: the servos stop replying; can-emu: the drives go bus-off); "
+                    "unset = never (ours)",
+    )
+
     dynamixel: ChainEmulatorOptions = ChainEmulatorOptions()
     cia402: DriveEmulatorOptions = DriveEmulatorOptions()
 

@@ -7,6 +7,8 @@ origin on the table top under the shoulder axis, z up.
 
 from __future__ import annotations
 
+import random
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,6 +31,49 @@ BACKPLANE_GAP = 0.01  # between the plane and the nearest place the fingertip ba
 HIDDEN = (0.0, 0.0, -10.0)  # below the table and beyond the far plane: out of every image
 
 
+class TickFaults:
+    """Device faults staged at a run's tick (`[sim] fail_camera_at_tick`, `fail_arm_at_tick`).
+
+    The runner tells the world each tick as it starts (`SimWorld.at_tick`). A fault fires
+    from its tick on, but only in a session that started before that tick: the run it
+    stopped resumes at that tick (or later) and goes on past it. `on_arm_failure` callbacks
+    run once, when the arm's fault fires (an emulated line goes silent); `on_fresh_noise`
+    callbacks reseed an emulated line's faults from the system's entropy."""
+
+    def __init__(self, camera_at: int | None, arm_at: int | None) -> None:
+        self.camera_at, self.arm_at = camera_at, arm_at
+        self.first_tick: int | None = None
+        self.tick: int | None = None
+        self.on_arm_failure: list[Callable[[], None]] = []
+        self.on_fresh_noise: list[Callable[[int], None]] = []
+        self._arm_fired = False
+
+    def fresh_noise(self) -> None:
+        for reseed in self.on_fresh_noise:
+            reseed(random.SystemRandom().getrandbits(32))
+
+    def at_tick(self, tick: int) -> None:
+        if self.first_tick is None:
+            self.first_tick = tick
+        self.tick = tick
+        if self.arm_failed and not self._arm_fired:
+            self._arm_fired = True
+            for callback in self.on_arm_failure:
+                callback()
+
+    def _due(self, at: int | None) -> bool:
+        return (at is not None and self.first_tick is not None and self.tick is not None
+                and self.first_tick < at <= self.tick)
+
+    @property
+    def camera_failed(self) -> bool:
+        return self._due(self.camera_at)
+
+    @property
+    def arm_failed(self) -> bool:
+        return self._due(self.arm_at)
+
+
 class SimWorld:
     """A world built from a RobotSpec and the sim options; implements hal.truth.GroundTruth."""
 
@@ -39,6 +84,7 @@ class SimWorld:
         self.client = pybullet.connect(pybullet.DIRECT)
         self._steps = 0
         self._object_present = False
+        self.faults = TickFaults(options.fail_camera_at_tick, options.fail_arm_at_tick)
         try:
             self._build()
         except Exception:
@@ -116,6 +162,14 @@ class SimWorld:
         for _ in range(n):
             pybullet.stepSimulation(physicsClientId=self.client)
         self._steps += n
+
+    def at_tick(self, tick: int) -> None:
+        """The run's tick as it starts (hal.truth.FaultDrills), for the staged faults."""
+        self.faults.at_tick(tick)
+
+    def fresh_noise(self) -> None:
+        """The emulated lines' noise from fresh seeds (hal.truth.FaultDrills)."""
+        self.faults.fresh_noise()
 
     # --- ground truth ----------------------------------------------------------------------
     @property
@@ -212,7 +266,7 @@ class SimWorld:
     def close(self) -> None:
         if self.client is not None and pybullet.isConnected(physicsClientId=self.client):
             pybullet.disconnect(physicsClientId=self.client)
-        self.client = None  # type: ignore[assignment]
+        self.client = None
 
     def __enter__(self) -> SimWorld:
         return self

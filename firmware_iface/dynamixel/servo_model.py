@@ -40,13 +40,14 @@ class EmulatedServo:
         self.refuse_out_of_limit = refuse_out_of_limit
         self.stuck = False
         self._initial_id = device_id
+        self.memory = bytearray()  # the control table's bytes; empty until the first power-on
         self._power_on()
 
     def _power_on(self) -> None:
         # RAM returns to its defaults; EEPROM survives a reboot.
         table = self.spec.table
         fresh = table.defaults()
-        if hasattr(self, "memory"):
+        if self.memory:
             fresh[: table.eeprom_end] = self.memory[: table.eeprom_end]
         else:
             fresh[table["id"].address] = self._initial_id

@@ -24,9 +24,9 @@ from typing import Any
 from pydantic import Field, field_validator
 
 from firmware_iface.cia402 import JointScaling
-from hal.lab.cia402_arm import Cia402Arm
-from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 from hal.config_schema import Strict
+from hal.lab.camera_options import CameraOptions, UsbCameraOptions
+from hal.lab.cia402_arm import Cia402Arm
 from hal.lab.robot import lab_robot
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm

@@ -149,6 +149,17 @@ class Cia402Arm(Arm):
         """The fault that stopped the arm, until the next activation clears it."""
         return self._fault
 
+    def line_counters(self) -> dict[str, dict[str, int]]:
+        """The bus's counters by line, as the run's metrics record them: SDO retries (all
+        nodes), frames that could not be decoded, drive errors reported, quick stops."""
+        client = self.client
+        return {"cia402": {
+            "sdo_retries": sum(client.sdo_retries.values()) if client is not None else 0,
+            "frame_errors": client.frame_errors if client is not None else 0,
+            "drive_errors": len(client.error_log) if client is not None else 0,
+            "stops": self.stops,
+        }}
+
     @property
     def limits_counts(self) -> dict[int, tuple[int, int]]:
         """What configure writes into each node's 0x607D."""

@@ -23,15 +23,16 @@ retries on that one call; the client's own setting is never changed.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import serial
 
 from firmware_iface.dynamixel import (
+    XM430_W350,
     ChecksumError,
     ClientStats,
     DynamixelClient,
@@ -42,7 +43,6 @@ from firmware_iface.dynamixel import (
     ResponseTimeout,
     StatusError,
     TransientError,
-    XM430_W350,
 )
 from firmware_iface.dynamixel.control_table import hardware_error_names
 from hal.arm import Arm
@@ -166,6 +166,18 @@ class DynamixelArm(Arm):
     def fault(self) -> DeviceFault | None:
         """The fault that stopped the arm, until the next activation clears it."""
         return self._fault
+
+    def line_counters(self) -> dict[str, dict[str, int]]:
+        """The line's counters by line, as the run's metrics record them: the client's
+        (`stats`) and the arm's own (`counters`), numbers only."""
+        stats, own = self.stats, self.counters
+        return {"dynamixel": {
+            "requests": stats.requests, "retries": stats.retries, "timeouts": stats.timeouts,
+            "skipped_replies": stats.skipped_replies, "checksum_errors": stats.checksum_errors,
+            "packet_errors": stats.packet_errors, "status_errors": stats.status_errors,
+            "failures": stats.failures, "merged_sync_reads": stats.merged_sync_reads,
+            "sync_read_fallbacks": own.sync_read_fallbacks, "device_faults": own.device_faults,
+        }}
 
     # --- lifecycle hooks --------------------------------------------------------------------
 

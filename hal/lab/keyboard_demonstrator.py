@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import select
 import sys
-from typing import TextIO
+from collections.abc import Mapping, Sequence
+from typing import Any, TextIO
 
 from hal.demonstrator import Demonstrator, Placement
 from hal.types import JointState
@@ -22,6 +23,23 @@ INSTRUCTIONS = {
         "backplane), then press Enter."
     ),
 }
+
+
+# What a resumed run asks for: the object back where the run last had it put.
+AGAIN = {
+    Placement.NONE: "Make sure the object is off the table, then press Enter.",
+    Placement.IN_REACH: (
+        "Put the object back where you last placed it, somewhere the arm can reach (a new spot "
+        "within reach will do if you do not remember), then press Enter."
+    ),
+    Placement.OUT_OF_REACH: (
+        "Put the object back where you last placed it, beyond the arm's reach, then press Enter."
+    ),
+}
+HANDED_OVER = (
+    "Put the object back beside the robot's hand, where you moved it after the robot pointed, "
+    "then press Enter."
+)
 
 
 class KeyboardDemonstrator(Demonstrator):
@@ -37,6 +55,17 @@ class KeyboardDemonstrator(Demonstrator):
         self._say(INSTRUCTIONS[placement])
         if self._in.readline() == "":
             raise EOFError("demonstrator: standard input closed while waiting for a placement")
+        self._announced = False
+
+    def place_again(self, placement: Placement, *, handed_over: bool, note: Mapping[str, Any] | None,
+                    seen_px: Sequence[float] | None = None) -> None:
+        """The run is resuming: say so, and ask for the object where it was, then wait."""
+        where = "" if seen_px is None else (
+            f" (the camera saw it at pixel ({float(seen_px[0]):.0f}, {float(seen_px[1]):.0f}))")
+        self._say("The run is resuming where it stopped." + ("" if handed_over else where))
+        self._say(HANDED_OVER if handed_over else AGAIN[Placement(placement)])
+        if self._in.readline() == "":
+            raise EOFError("demonstrator: standard input closed while waiting for the object to be put back")
         self._announced = False
 
     def _pressed(self) -> bool:

@@ -20,8 +20,8 @@ from typing import Any
 
 from pydantic import Field, field_validator
 
-from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 from hal.config_schema import Strict
+from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 from hal.lab.dynamixel_arm import DynamixelArm
 from hal.lab.robot import lab_robot
 from hal.registry import Robot, RobotSpec

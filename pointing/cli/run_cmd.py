@@ -165,7 +165,7 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
         seen = ", ".join(f"{name.replace('_', ' ')} {value}" for name, value in counts.items()
                          if value and name != "requests")
         of = f" of {counts['requests']} requests" if "requests" in counts else ""
-        rows.append((f"line faults ({line})", (seen or "none") + of, "counted, survived"))
+        rows.append((f"line faults ({line})", (seen or "none") + of, "lost, retried, faulted"))
     for name, value, target in rows:
         table.add_row(name, str(value), target)
     out.print(table)

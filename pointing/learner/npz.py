@@ -26,7 +26,8 @@ def write_npz(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray]) ->
         if np.asarray(value).dtype.kind == "O":
             raise TypeError(f"field {name!r} is an object array; it would need pickle")
     buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
+    named: dict[str, Any] = dict(arrays)
+    np.savez(buffer, **named)
     atomic_write_bytes(Path(path), buffer.getvalue())
 
 

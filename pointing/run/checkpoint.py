@@ -7,8 +7,14 @@ config it was made with, and the build that wrote it; resuming under another con
 refused. Every refusal is one line: the file, the field, what is wrong, and which build
 wrote the checkpoint.
 
-The document's keys and values are those of the builds before it was declared; the only
-addition, `build`, is optional, so their checkpoints resume and they ignore it in ours.
+The document's keys and values are those of the builds before it was declared; the
+additions (`build`, and `motion` and `line_faults`, which are left out while they hold
+nothing) are optional, so their checkpoints resume.
+
+A checkpoint is taken at a tick boundary: at the stage boundaries and periods with the arm
+deactivated (`motion` left out: activation seeds it from where the arm stands), or when a
+signal or a device fault stops the run, from the record of the tick as it began, with the
+arm as it was moving then (`motion`: the set-point and when it was sent).
 """
 
 from __future__ import annotations
@@ -61,6 +67,17 @@ class RngState(Document):
     uinteger: Int
 
 
+class MotionState(Document):
+    """`hal.safety.Motion`: the arm's last set-point (rad) and when it was sent (s, the arm's clock)."""
+
+    setpoint: tuple[Float, ...]
+    sent_at_s: Float
+
+
+def _left_out(value: Any) -> bool:
+    return value is None
+
+
 class CheckpointDocument(Header):
     """The JSON document of a checkpoint (`meta`)."""
 
@@ -75,6 +92,11 @@ class CheckpointDocument(Header):
     world: dict[str, Any] | None  # the backend's snapshot, its own to check (None: not resumable)
     events_offset: Annotated[Int, Field(ge=0)]  # bytes of events.jsonl the checkpoint accounts for
     wall_time_s: Annotated[Float, Field(ge=0.0)]
+    # the arm's motion state when the run stopped in mid-course (None: seed it on activation)
+    motion: Annotated[MotionState | None, Field(exclude_if=_left_out)] = None
+    # the line-fault counters of the sessions so far, by line (None: none, or no line)
+    line_faults: Annotated[dict[str, dict[str, Annotated[Int, Field(ge=0)]]] | None,
+                           Field(exclude_if=_left_out)] = None
 
 
 class CheckpointFile(Document):

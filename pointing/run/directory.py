@@ -130,7 +130,32 @@ class RunDirectory:
         atomic_write_json(self.file(self.METRICS), metrics)
 
     # --- the event log: append-only JSON lines, cut back to the checkpoint on resume ---------
-@@OPEN@@
+    def check_events(self, offset: int) -> None:
+        """Refuse an event log that does not hold what a checkpoint says it accounts for: its
+        first `offset` bytes must be whole lines, each a JSON object. Nothing is changed."""
+        path = self.file(self.EVENTS)
+        source = str(path)
+        if not path.is_file():
+            raise ConfigError(source, "", f"missing; the checkpoint accounts for its first {offset} bytes")
+        size = path.stat().st_size
+        if size < offset:
+            raise ConfigError(source, "", f"holds {size} bytes, fewer than the {offset} the checkpoint accounts "
+                                          "for; the log was cut or replaced, so the run cannot be resumed")
+        with open(path, "rb") as handle:
+            head = handle.read(offset)
+        if head and not head.endswith(b"\n"):
+            raise ConfigError(source, "", f"byte {offset}, where the checkpoint's part of the log ends, is not "
+                                          "the end of a line; the log was changed after it was written")
+        for number, line in enumerate(head.split(b"\n")[:-1], 1):
+            try:
+                record = json.loads(line.decode("utf-8"), parse_constant=_no_constant)
+            except (UnicodeDecodeError, ValueError, RecursionError):
+                record = None
+            if not isinstance(record, dict):
+                raise ConfigError(source, f"line {number}", "is not a JSON object, in the part of the log the "
+                                                            "checkpoint accounts for; the log is corrupt")
+
+    def open_events(self, truncate_to: int | None = None) -> None:
         path = self.file(self.EVENTS)
         if truncate_to is not None:
             with open(path, "r+b") as handle:
@@ -142,10 +167,24 @@ class RunDirectory:
         self._events.write((json.dumps(record, sort_keys=True) + "\n").encode())
 
     def events_offset(self) -> int:
+        """Bytes of the log so far, on disk (flushed and synced): what a checkpoint accounts for."""
         assert self._events is not None
         self._events.flush()
         os.fsync(self._events.fileno())
         return self._events.tell()
+
+    def events_position(self) -> int:
+        """Bytes of the log so far, written or still buffered; nothing is flushed (cheap)."""
+        assert self._events is not None
+        return self._events.tell()
+
+    def rewind_events(self, offset: int) -> None:
+        """Drop what was logged after `offset` (a position `events_position` gave), as a
+        resume would: the part of a tick that a checkpoint of its start undoes."""
+        assert self._events is not None
+        self._events.flush()
+        os.ftruncate(self._events.fileno(), offset)
+        self._events.seek(0, os.SEEK_END)
 
     def close(self) -> None:
         if self._events is not None:

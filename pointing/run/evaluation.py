@@ -15,6 +15,8 @@ import numpy as np
 
 from hal.config_schema import ConfigError
 from hal.demonstrator import Placement
+from hal.errors import DeviceFault
+from hal.truth import FaultDrills
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.perception.percept import Eyes
 from pointing.perception.vision import Segmenter, check_cover
@@ -44,6 +46,10 @@ def evaluate(
         robot.close()
         raise ConfigError("--backend", config.backend,
                           "evaluation needs a backend that knows where the object truly is (sim, can-emu, serial-emu)")
+    if isinstance(robot.truth, FaultDrills):
+        # An emulated line's noise changes what is retried, not where the arm goes; drawn from
+        # the seed, a reply lost in the evaluation would be lost again on every resume.
+        robot.truth.fresh_noise()
     criterion = robot_spec(config).pointing
     threshold = config.vision.cover_threshold_px
     errors, covered, angles, points = [], [], [], []
@@ -66,6 +72,8 @@ def evaluate(
             sight = eyes.find_object("for an evaluation pointing")
             joints = robot.arm.move_to(sensorimotor.predict(sight.object_px)).state.positions
             truth = robot.truth.object_xy()
+            if truth is None:  # the demonstrator just placed it: a world without it is broken
+                raise DeviceFault(config.backend, "the simulated world lost the object it had just placed")
             points.append(criterion.points_at(joints, truth))
             angles.append(math.degrees(criterion.angle_error(joints, truth)))
             if on_target:

@@ -1,9 +1,13 @@
 """The developmental experiment: LCAS stages (a) to (f) and Algorithm 2, one tick at a time.
 
 A tick first pays the I/O the world is owed (go to rest, have the demonstrator place an
-object), then moves and looks, and only then updates what was learned. No learner state
-changes before the world has answered, so a device fault in any tick leaves a state that a
-checkpoint can hold and a resumed run can continue from.
+object), then moves and looks, and only then updates what was learned. Before the world has
+answered, a tick changes only what `TICK_START_FIELDS` names (the debts it pays, the rest
+area it sees first, the placement in force) and draws from the generator; the learned
+models, the records and the counters change after the tick's last I/O. So a device fault
+in any tick leaves a run that a checkpoint of the tick's start (those fields, the
+generator's state, the world as it was) holds whole, and a resumed run repeats that tick.
+The run's closing rest is a tick of its own, for the same reason.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Unpack
 
 import numpy as np
 
@@ -20,11 +24,22 @@ from hal.registry import Robot
 from pointing.learner.attempt import AttemptPolicy
 from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
-from pointing.learner.mran import FitResult
+from pointing.learner.mran import FitOptions, FitResult
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.perception.percept import Eyes, Sight, VisionLost
 from pointing.perception.vision import check_cover
-from pointing.run.state import PendingAction, PointingPattern, ReachSample, RunState, StageRecord
+from pointing.run.state import PendingAction, PlacementInForce, PointingPattern, ReachSample, RunState, StageRecord
+
+TICK_START_FIELDS = ("pending", "rest_px", "in_force")
+"""The run-state fields a tick may change before its last I/O (the rest only after it)."""
+
+PLACEMENTS = {PendingAction.PLACE_IN_REACH: Placement.IN_REACH,
+              PendingAction.PLACE_OUT_OF_REACH: Placement.OUT_OF_REACH}
+
+# The placement a stage works with, for a run state of a build that did not record it.
+STAGE_PLACEMENT = {Stage.B_REACH: (Placement.IN_REACH, False), Stage.C_ATTEMPT: (Placement.OUT_OF_REACH, False),
+                   Stage.D_RANDOM: (Placement.OUT_OF_REACH, False),
+                   Stage.E_INTERACTION: (Placement.OUT_OF_REACH, True)}
 
 
 @dataclass(frozen=True)
@@ -120,12 +135,15 @@ class Experiment:
     # --- the loop ------------------------------------------------------------------------
     @property
     def done(self) -> bool:
-        return self.state.finished
+        return self.state.finished and not self.state.pending
 
     def tick(self) -> bool:
-        """One stimulus. Returns True when a checkpoint is due (stage boundary or period)."""
+        """One stimulus, or the closing rest. Returns True when a checkpoint is due (stage
+        boundary, period, or the end of the run once the arm is at rest)."""
         stage_before = self.state.stage
         self._settle_debts()
+        if self.state.finished:
+            return True
         handler = {
             Stage.A_BABBLING: self._babble,
             Stage.B_REACH: self._reach,
@@ -137,8 +155,8 @@ class Experiment:
         self.state.tick += 1
         if self.state.episode >= self.params.episodes and not self.state.finished:
             self._finish()
-        return self.state.stage != stage_before or self.state.tick % self.params.checkpoint_every == 0 \
-            or self.state.finished
+            return False  # the closing rest is the next tick; the last checkpoint follows it
+        return self.state.stage != stage_before or self.state.tick % self.params.checkpoint_every == 0
 
     def _settle_debts(self) -> None:
         while self.state.pending:
@@ -146,13 +164,35 @@ class Experiment:
             if debt is PendingAction.GO_TO_REST:
                 self.arm.move_to(np.array(self.params.rest_pose))
                 self._check_rest_area(self.eyes.look())
-            elif debt is PendingAction.PLACE_IN_REACH:
-                self.robot.demonstrator.place(Placement.IN_REACH)
-            elif debt is PendingAction.PLACE_OUT_OF_REACH:
-                self.robot.demonstrator.place(Placement.OUT_OF_REACH)
+            elif debt in PLACEMENTS:
+                demonstrator = self.robot.demonstrator
+                demonstrator.place(PLACEMENTS[debt])
+                self.state.in_force = PlacementInForce(PLACEMENTS[debt], False, demonstrator.note())
             else:
                 raise ValueError(f"unknown pending action {debt!r}")
             self.state.pending.pop(0)
+
+    def put_back_the_world(self) -> PlacementInForce | None:
+        """On a resume that could not restore the world (a lab, or a checkpoint without a
+        snapshot): have the demonstrator make the placement in force again, unless a new one
+        is owed anyway. A run state of a build that did not record the placement gets the
+        one its stage works with, made anew. Returns what was asked for."""
+        state = self.state
+        if state.finished or any(debt in PLACEMENTS for debt in state.pending):
+            return None
+        record = state.in_force
+        if record is None:
+            if state.current_stage not in STAGE_PLACEMENT:
+                return None
+            placement, handed_over = STAGE_PLACEMENT[state.current_stage]
+            record = PlacementInForce(placement, handed_over, None)
+        seen = state.target_px if record.placement is Placement.OUT_OF_REACH and not record.handed_over else None
+        demonstrator = self.robot.demonstrator
+        demonstrator.place_again(record.placement, handed_over=record.handed_over, note=record.note, seen_px=seen)
+        self.log("placed_again", {"placement": record.placement.value, "handed_over": record.handed_over,
+                                  "recorded": state.in_force is not None})
+        state.in_force = PlacementInForce(record.placement, record.handed_over, demonstrator.note())
+        return record
 
     # --- stage (a): motor babbling, stimuli at the hand ---------------------------------------
     def _babble(self) -> None:
@@ -211,6 +251,8 @@ class Experiment:
         after = self.eyes.look()
         reacted = self.robot.demonstrator.watch(result.state)
         # --- the world has answered; now learn ---
+        if reacted:  # the object is at the hand now, where the demonstrator put it
+            state.in_force = PlacementInForce(Placement.OUT_OF_REACH, True, self.robot.demonstrator.note())
         if state.target_px is None:
             state.target_px = [float(v) for v in target]
         elif after.hand_px is not None:
@@ -306,7 +348,7 @@ class Experiment:
                 self._train(np.array(sample.hand_px), np.array(sample.joints), grow=replay == 0)
 
     def _train(self, inputs_px: np.ndarray, joints: np.ndarray, remember: bool = False,
-               **options: object) -> FitResult:
+               **options: Unpack[FitOptions]) -> FitResult:
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit, **options)
@@ -383,8 +425,7 @@ class Experiment:
         if state.stages[-1].stimuli == 0 and state.stages[-1].start_iteration == state.iteration:
             state.stages.pop()  # the (f) loop opened a stage that never ran
         state.finished = True
-        state.pending.append(PendingAction.GO_TO_REST)
-        self._settle_debts()
+        state.pending.append(PendingAction.GO_TO_REST)  # paid by the closing tick
 
     # --- records -----------------------------------------------------------------------------
     def _record_move(self, kind: str, joints: np.ndarray, after: Sight, start_px: np.ndarray | None) -> None:

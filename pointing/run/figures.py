@@ -93,7 +93,7 @@ def trajectory(metrics: dict[str, Any], path: Path) -> Path:
     previous = episode.get("start_px")
     points = [p for p in [previous, episode.get("target_px")] if p is not None]
     if previous is not None:
-        ax.scatter(*previous, s=30, color="black", zorder=3, label="hand at the start")
+        ax.scatter(previous[0], previous[1], s=30, color="black", zorder=3, label="hand at the start")
     for number, move in enumerate(moves):
         here = move["hand_px"]
         points.append(here)
@@ -101,12 +101,13 @@ def trajectory(metrics: dict[str, Any], path: Path) -> Path:
             width = 2.2 if move["kind"] == "mran" else 1.0
             ax.annotate("", xy=here, xytext=previous,
                         arrowprops={"arrowstyle": "->", "color": MOVE_COLOURS[move["kind"]], "lw": width})
-        ax.scatter(*here, s=10, color=MOVE_COLOURS[move["kind"]])
+        ax.scatter(here[0], here[1], s=10, color=MOVE_COLOURS[move["kind"]])
         if number == len(moves) - 1:
             ax.annotate("pointing", here, textcoords="offset points", xytext=(6, -12), fontsize=8)
         previous = here
     if episode.get("target_px"):
-        ax.scatter(*episode["target_px"], marker="*", s=200, color="magenta", label="object")
+        ax.scatter(episode["target_px"][0], episode["target_px"][1], marker="*", s=200, color="magenta",
+                   label="object")
     labels = {"mran": "1: MRAN gesture", "q": "2: Q moves (T low)", "random": "3: random moves (T = 100)"}
     for kind, colour in MOVE_COLOURS.items():
         ax.plot([], [], color=colour, label=labels[kind])

@@ -1,5 +1,7 @@
 """metrics.json (DESIGN.md section 7), built from a run's state alone so that a resumed run
-and an uninterrupted one write the same file, wall time aside."""
+and an uninterrupted one write the same file, wall time aside, and the line-fault counters
+of a backend with a line (`line_faults`, by line: what was lost and retried on the wire,
+summed over the run's sessions; left out for the simulator, which has no line)."""
 
 from __future__ import annotations
 
@@ -55,7 +57,9 @@ def build(
     config_hash: str,
     calibration_hash: str | None,
     evaluation: dict[str, Any] | None,
+    line_faults: dict[str, dict[str, int]] | None = None,
 ) -> dict[str, Any]:
+    lines = {"line_faults": line_faults} if line_faults else {}
     return {
         "backend": backend,
         "seed": seed,
@@ -91,4 +95,5 @@ def build(
         "hand_unseen": state.hand_unseen,
         "forced_saturations": state.forced_saturations,
         "evaluation": evaluation,
+        **lines,
     }

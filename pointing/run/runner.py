@@ -1,12 +1,25 @@
 """`pointing run`: open the backend, run the experiment tick by tick, checkpoint, resume.
 
-Checkpoints are taken with the arm at rest and deactivated, and the world (on backends
-that can) is set back to the snapshot just written, so that a run resumed from any
-checkpoint continues exactly as the uninterrupted run does.
+The run's own checkpoints (at stage boundaries and every `checkpoint_every` ticks) are
+taken with the arm at rest and deactivated, and the world (on backends that can) is set
+back to the snapshot just written, so that a run resumed from any of them continues
+exactly as the uninterrupted run does.
+
+A signal or a device fault stops the run at a tick that the uninterrupted run does not
+checkpoint, so nothing may be done there that the uninterrupted run does not do. Before
+every tick the runner keeps a `TickStart`: the few run-state fields a tick changes before
+its last I/O, the generator's state, the arm's motion state and the world's snapshot (a
+few numbers). A signal (noted, acted on at the next tick boundary) or a fault (in the
+middle of a tick) writes the checkpoint from it, without deactivating the arm first; the
+fault also drops what the unfinished tick logged. A resume puts the world back (the sim
+restores the snapshot; where there is none, the demonstrator makes the placement in force
+again), activates the arm and puts its motion state back when the arm stands where that
+state holds it, and then repeats the tick.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import time
 from collections.abc import Callable, Iterator
@@ -21,13 +34,15 @@ from hal.config_schema import ConfigError
 from hal.errors import HalError
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot, open_robot
+from hal.safety import Motion, SafeArm
+from hal.truth import FaultDrills
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.perception.percept import Eyes
 from pointing.perception.vision import Segmenter
 from pointing.run import checkpoint as ckpt
 from pointing.run import metrics
 from pointing.run.directory import RunDirectory
-from pointing.run.experiment import Experiment, Learner
+from pointing.run.experiment import TICK_START_FIELDS, Experiment, Learner
 from pointing.run.state import RunState
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
 from pointing.setup.build_vision import vision_params
@@ -64,6 +79,45 @@ def _signals_noted() -> Iterator[list[int]]:
             signal.signal(s, handler)
 
 
+@dataclass(frozen=True)
+class TickStart:
+    """The run as a tick found it (ours): what a checkpoint written when a signal or a
+    device fault stops the run holds. `counters` are those no tick changes before its last
+    I/O; if one has changed by the time of a fault, the tick broke that rule."""
+
+    counters: tuple[int, ...]
+    fields: dict[str, Any]  # experiment.TICK_START_FIELDS, as they were
+    rng: dict[str, Any]
+    world: dict[str, Any] | None  # the backend's snapshot; None where it has none
+    motion: Motion | None
+    events_at: int  # where the event log stood
+
+    @staticmethod
+    def counters_of(state: RunState) -> tuple[int, ...]:
+        return (state.tick, state.iteration, state.stimulus, state.episode, state.attempts, state.capture_tries,
+                len(state.excitation), len(state.reach_memory))
+
+    def state(self, live: RunState) -> RunState | None:
+        """The run state as the tick found it; None if the tick has learned already."""
+        if self.counters_of(live) != self.counters:
+            return None
+        return dataclasses.replace(live, **self.fields)
+
+
+def _copied(value: Any) -> Any:
+    return list(value) if isinstance(value, list) else value
+
+
+def _added(a: dict[str, dict[str, int]], b: dict[str, dict[str, int]]) -> dict[str, dict[str, int]]:
+    """Line counters of two sessions together, line by line and counter by counter."""
+    total = {line: dict(counts) for line, counts in a.items()}
+    for line, counts in b.items():
+        mine = total.setdefault(line, {})
+        for name, value in counts.items():
+            mine[name] = mine.get(name, 0) + int(value)
+    return total
+
+
 @dataclass
 class RunOutcome:
     directory: RunDirectory
@@ -98,6 +152,8 @@ class Runner:
         self.on_tick = on_tick
         self.evaluate = evaluate
         self.wall_before = 0.0
+        self.lines_before: dict[str, dict[str, int]] = {}  # line counters of the sessions before this one
+        self.lines_now: dict[str, dict[str, int]] = {}  # this session's, read as it ends
 
     # --- entry points ------------------------------------------------------------------
     def start(self) -> RunOutcome:
@@ -122,52 +178,75 @@ class Runner:
                 self.directory.release()
                 return RunOutcome(self.directory, done, already_finished=True)
             loaded = ckpt.read(self.directory.checkpoint, self.hash)
+            # Refused before anything is changed: the log must hold what the checkpoint accounts for.
+            self.directory.check_events(loaded.document.events_offset)
         except BaseException:
             self.directory.release()
             raise
         learner, state, rng = self._restore(loaded)
-        self.wall_before = loaded.document.wall_time_s
-        self.directory.open_events(truncate_to=loaded.document.events_offset)
-        self._event(state, "resumed", {"tick": state.tick})
-        return self._run(learner, state, rng, world_snapshot=loaded.document.world)
+        document = loaded.document
+        self.wall_before = document.wall_time_s
+        self.lines_before = {line: dict(counts) for line, counts in (document.line_faults or {}).items()}
+        self.directory.open_events(truncate_to=document.events_offset)
+        motion = None if document.motion is None else Motion(document.motion.setpoint, document.motion.sent_at_s)
+        return self._run(learner, state, rng, world_snapshot=document.world, motion=motion, resumed=True)
 
     # --- the loop ----------------------------------------------------------------------
     def _run(self, learner: Learner, state: RunState, rng: np.random.Generator,
-             world_snapshot: dict[str, Any] | None, robot: Robot | None = None) -> RunOutcome:
+             world_snapshot: dict[str, Any] | None, robot: Robot | None = None, *,
+             motion: Motion | None = None, resumed: bool = False) -> RunOutcome:
         started = time.monotonic()
         robot = robot or self._open()
+        drills = robot.truth if isinstance(robot.truth, FaultDrills) else None
         try:
+            if resumed and drills is not None:
+                drills.fresh_noise()  # this session repeats what the one before did, not its line noise
             if robot.arm.state is LifecycleState.UNCONFIGURED:
                 robot.arm.configure()
                 robot.camera.configure()
-            if world_snapshot is not None and robot.resumable is not None:
+            restored = world_snapshot is not None and robot.resumable is not None
+            if restored:
+                assert world_snapshot is not None and robot.resumable is not None
                 robot.resumable.restore(world_snapshot)
             robot.arm.activate()
+            moving = motion is not None and isinstance(robot.arm, SafeArm) and robot.arm.restore_motion(motion)
+            if resumed:
+                self._event(state, "resumed", {"world_restored": restored, "motion_restored": moving})
             eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s)
             params = learner_params(self.config, eye_px(self.config, robot))
             self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
                                                 "eye_px": None if params.eye_px is None else list(params.eye_px)})
             experiment = Experiment(robot, eyes, learner, params, state, rng,
                                     log=lambda kind, data: self._event(state, kind, data))
+            if resumed and not restored:
+                experiment.put_back_the_world()
             if state.tick == 0:
                 self._checkpoint(robot, experiment, started)
             with _signals_noted() as signals:
                 while not experiment.done:
+                    start = self._tick_start(robot, experiment)
                     if signals:
-                        self._stop(robot, experiment, started, signals[0])
+                        self._stop(robot, experiment, started, signals[0], start)
                     try:
+                        if drills is not None:
+                            drills.at_tick(state.tick)
                         due = experiment.tick()
                     except HalError as exc:
-                        self._fault(robot, experiment, started, exc)
+                        self._fault(robot, experiment, started, exc, start)
                         raise
                     if self.on_tick is not None:
                         self.on_tick(experiment)
                     if due:
-                        self._checkpoint(robot, experiment, started)
+                        try:
+                            self._checkpoint(robot, experiment, started)
+                        except HalError as exc:
+                            self._fault(robot, experiment, started, exc, None)
+                            raise
         except BaseException:
             self.directory.close()
             raise
         finally:
+            self.lines_now = self._line_counters(robot)
             robot.close()
         evaluation = self.evaluate(self.config, learner) if self.evaluate is not None else None
         result = self._metrics(state, started, evaluation)
@@ -186,46 +265,94 @@ class Runner:
                 raise
         return robot
 
-    def _fault(self, robot: Robot, experiment: Experiment, started: float, exc: HalError) -> None:
-        """A device failed: stop the arm, keep what was learned, say why."""
+    def _tick_start(self, robot: Robot, experiment: Experiment) -> TickStart:
+        state = experiment.state
+        return TickStart(
+            counters=TickStart.counters_of(state),
+            fields={name: _copied(getattr(state, name)) for name in TICK_START_FIELDS},
+            rng=dict(experiment.rng.bit_generator.state),
+            world=robot.resumable.snapshot() if robot.resumable is not None else None,
+            motion=robot.arm.motion() if isinstance(robot.arm, SafeArm) else None,
+            events_at=self.directory.events_position(),
+        )
+
+    def _fault(self, robot: Robot, experiment: Experiment, started: float, exc: HalError,
+               start: TickStart | None) -> None:
+        """A device failed: stop the arm, keep what was learned, say why. A fault inside a
+        tick is checkpointed as the tick began (the world and the placement as they were
+        asked to be), so the resumed run repeats that tick; one at a checkpoint of the run's
+        own leaves the last checkpoint written as it is."""
         try:
             robot.arm.estop()
         except HalError:
             pass
-        self._event(experiment.state, "fault", {"device": exc.device, "message": exc.message})
-        self._write_checkpoint(robot, experiment, started, snapshot=None)
+        fault = {"device": exc.device, "message": exc.message}
+        kept = None if start is None else start.state(experiment.state)
+        if start is None:
+            self._event(experiment.state, "fault", fault)
+        elif kept is None:
+            # The tick learned before its fault (a bug of the tick's order): keep what was
+            # learned, without a world to go with it; the resume has the placement made again.
+            self._event(experiment.state, "fault", fault)
+            self._write_checkpoint(robot, experiment, started, snapshot=None)
+        else:
+            self.directory.rewind_events(start.events_at)
+            self._event(kept, "fault", fault)
+            self._write_checkpoint(robot, experiment, started, start.world, state=kept, rng=start.rng,
+                                   motion=start.motion)
 
-    def _stop(self, robot: Robot, experiment: Experiment, started: float, signum: int) -> None:
-        """Hold the arm where it is, checkpoint as at any tick boundary, and end the run."""
+    def _stop(self, robot: Robot, experiment: Experiment, started: float, signum: int, start: TickStart) -> None:
+        """Checkpoint at this tick boundary as the uninterrupted run stands here (the arm is
+        not deactivated first), hold the arm where it is, and end the run."""
         stopped = Stopped(signum, experiment.state.tick, self.directory.path)
         self._event(experiment.state, "stopped", {"signal": signal.Signals(signum).name})
-        self._checkpoint(robot, experiment, started)
-        robot.arm.deactivate()
+        self._write_checkpoint(robot, experiment, started, start.world, state=start.state(experiment.state),
+                               rng=start.rng, motion=start.motion)
+        try:
+            robot.arm.deactivate()
+        except HalError:
+            try:
+                robot.arm.estop()
+            except HalError:
+                pass
         raise stopped
 
     def _checkpoint(self, robot: Robot, experiment: Experiment, started: float) -> None:
         robot.arm.deactivate()
-        snapshot = robot.resumable.snapshot() if robot.resumable is not None else None
+        resumable = robot.resumable
+        snapshot = resumable.snapshot() if resumable is not None else None
         self._write_checkpoint(robot, experiment, started, snapshot)
-        if snapshot is not None:
-            robot.resumable.restore(snapshot)  # both runs continue from exactly this state
+        if resumable is not None and snapshot is not None:
+            resumable.restore(snapshot)  # both runs continue from exactly this state
         robot.arm.activate()
 
     def _write_checkpoint(self, robot: Robot, experiment: Experiment, started: float,
-                          snapshot: dict[str, Any] | None) -> None:
+                          snapshot: dict[str, Any] | None, *, state: RunState | None = None,
+                          rng: dict[str, Any] | None = None, motion: Motion | None = None) -> None:
         learner = experiment.learner
+        lines = _added(self.lines_before, self._line_counters(robot))
         document = ckpt.CheckpointDocument(
             config_hash=self.hash,
             build=ckpt.this_build(),
-            state=experiment.state,
+            state=experiment.state if state is None else state,
             habituation=learner.habituation.state_dict(),
             policy=learner.policy.state_dict(),
-            rng=experiment.rng.bit_generator.state,
+            rng=experiment.rng.bit_generator.state if rng is None else rng,
             world=snapshot,
             events_offset=self.directory.events_offset(),
             wall_time_s=self.wall_before + time.monotonic() - started,
+            motion=None if motion is None else ckpt.MotionState(setpoint=motion.setpoint, sent_at_s=motion.sent_at),
+            line_faults=lines or None,
         )
         ckpt.write(self.directory.checkpoint, document, learner.sensorimotor.to_arrays())
+
+    @staticmethod
+    def _line_counters(robot: Robot) -> dict[str, dict[str, int]]:
+        counters = getattr(robot.arm, "line_counters", None)
+        try:
+            return counters() if callable(counters) else {}
+        except Exception:  # noqa: BLE001 - counters are a report; a closed device has none to give
+            return {}
 
     def _restore(self, loaded: ckpt.Checkpoint) -> tuple[Learner, RunState, np.random.Generator]:
         """The learner, the run state and the generator of a checkpoint that `ckpt.read`
@@ -258,6 +385,7 @@ class Runner:
             config_hash=self.hash,
             calibration_hash=None if self.calibration is None else self.calibration.sha256,
             evaluation=evaluation,
+            line_faults=_added(self.lines_before, self.lines_now),
         )
 
 

@@ -21,10 +21,11 @@ from enum import StrEnum
 from typing import Annotated, Any
 
 import pydantic
-from pydantic import AfterValidator, with_config
+from pydantic import AfterValidator, Field, with_config
 from typing_extensions import TypedDict
 
 from hal.config_schema import ConfigError
+from hal.demonstrator import Placement
 from pointing.learner.lcas import Stage
 from pointing.learner.schema import RECORD, validate_json
 
@@ -74,6 +75,19 @@ class PointingPattern:
     def of(cls, target_px: Iterable[float], joints: Iterable[float],
            hand_px: Iterable[float] | None) -> PointingPattern:
         return cls(_pixel(target_px), tuple(float(v) for v in joints), None if hand_px is None else _pixel(hand_px))
+
+
+@with_config(RECORD)
+@dataclass(frozen=True)
+class PlacementInForce:
+    """What the world was last asked to be (ours): the placement the demonstrator made,
+    whether it has since handed the object over to the hand (after it saw pointing), and its
+    own note of where (`Demonstrator.note`: the sim's table metres; a person's: None). A run
+    resumed where the world could not be saved has the demonstrator make it again."""
+
+    placement: Placement
+    handed_over: bool
+    note: dict[str, Any] | None
 
 
 def _pixel(p: Iterable[float]) -> tuple[float, float]:
@@ -148,6 +162,9 @@ class RunState:
     hand_unseen: int = 0
     forced_saturations: list[StageName] = field(default_factory=list)
     finished: bool = False
+    # the placement in force; left out of the JSON while there is none, as the builds
+    # before it wrote the state
+    in_force: Annotated[PlacementInForce | None, Field(exclude_if=lambda v: v is None)] = None
 
     def to_json(self) -> dict[str, Any]:
         """Plain JSON values: records as objects, pending actions as their values."""

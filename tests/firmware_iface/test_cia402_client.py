@@ -8,9 +8,19 @@ import random
 import can
 import pytest
 
-from firmware_iface.cia402 import (Cia402Client, Cia402CommandError, Cia402ConfigError, Cia402EmcyError,
-                                   Cia402FaultError, Cia402HeartbeatError, Cia402SdoTimeoutError,
-                                   JointScaling, JointSpec, State, default_joints)
+from firmware_iface.cia402 import (
+    Cia402Client,
+    Cia402CommandError,
+    Cia402ConfigError,
+    Cia402EmcyError,
+    Cia402FaultError,
+    Cia402HeartbeatError,
+    Cia402SdoTimeoutError,
+    JointScaling,
+    JointSpec,
+    State,
+    default_joints,
+)
 
 from .cia402_helpers import JOINTS, START_RAD, channel, emulated_arm, wait_for
 

@@ -18,7 +18,7 @@ CHANNEL = os.environ.get("CIA402_SOCKETCAN_CHANNEL", "vcan0")
 def _socketcan_available() -> bool:
     try:
         can.Bus(interface="socketcan", channel=CHANNEL).shutdown()
-    except Exception:  # any failure means: not usable here
+    except Exception:  # noqa: BLE001 - any failure means: not usable here
         return False
     return True
 

@@ -6,8 +6,7 @@ import pytest
 from canopen.profiles.p402 import State402
 
 from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
-from firmware_iface.cia402.statemachine import (CONTROLWORD, TRANSITIONS, Command, next_command,
-                                                state_from_statusword)
+from firmware_iface.cia402.statemachine import CONTROLWORD, TRANSITIONS, Command, next_command, state_from_statusword
 
 from .cia402_helpers import channel, sdo_download
 

@@ -7,7 +7,7 @@ import serial
 
 from firmware_iface.dynamixel import DynamixelClient, HardwareAlert, ResponseTimeout, StatusError
 from firmware_iface.dynamixel.errors import ChecksumError
-from tests.firmware_iface.dynamixel_helpers import IDS, client, clock, emulator, faults  # noqa: F401
+from tests.firmware_iface.dynamixel_helpers import IDS, client, clock, emulator, faults
 
 
 def test_ping_every_servo(client):

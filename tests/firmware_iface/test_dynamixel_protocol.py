@@ -28,7 +28,8 @@ INSTRUCTION_EXAMPLES = [
     ("read present position", lambda: protocol.read(1, 132, 4), "FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"),
     ("write goal 512", lambda: protocol.write(1, 116, u32(512)), "FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89"),
     ("reboot id 1", lambda: protocol.reboot(1), "FF FF FD 00 01 03 00 08 2F 4E"),
-    ("sync read ids 1,2", lambda: protocol.sync_read([1, 2], 132, 4), "FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"),
+    ("sync read ids 1,2", lambda: protocol.sync_read([1, 2], 132, 4),
+     "FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"),
     (
         "sync write goals 150,170",
         lambda: protocol.sync_write(116, 4, {1: u32(150), 2: u32(170)}),

@@ -87,7 +87,6 @@ def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:
 
 def test_cia402_drives_served_by_another_process_over_udp_multicast():
     from firmware_iface.cia402 import JointSpec, State
-
     from tests.firmware_iface.cia402_helpers import SCALING, FastClient
 
     group, port = _udp_multicast_bus_or_skip()

@@ -8,7 +8,15 @@ import pytest
 
 from hal.camera import Camera
 from hal.clock import ManualClock
-from hal.errors import DeviceFault, EStopLatchedError, HeldJointError, MoveTimeoutError, StaleFrameError, UnsafeCommandError
+from hal.errors import (
+    DeviceFault,
+    EStopLatchedError,
+    HeldJointError,
+    LifecycleError,
+    MoveTimeoutError,
+    StaleFrameError,
+    UnsafeCommandError,
+)
 from hal.lifecycle import LifecycleState
 from hal.mock import MockArm
 from hal.safety import SafeArm
@@ -109,3 +117,72 @@ def test_a_joint_a_hair_past_its_limit_activates_held_at_the_limit():
     with pytest.raises(UnsafeCommandError, match=r"j1 target 110\.2000 deg outside the limits"):
         bare.activate()
     assert bare.state is LifecycleState.INACTIVE
+
+
+# --- the motion state a stopped run keeps ----------------------------------------------------
+
+
+def _moved(goal_deg=(80.0, 130.0)):
+    arm, mock = make_safe_arm()
+    arm.configure()
+    arm.activate()
+    arm.move_to(np.radians(goal_deg))
+    return arm, mock
+
+
+def test_a_motion_state_put_back_after_activation_takes_the_step_the_arm_would_have_taken():
+    straight, straight_mock = _moved()
+    motion = straight.motion()
+    assert motion is not None and np.allclose(motion.setpoint, np.radians([80.0, 130.0]))
+    straight.command(np.radians([100.0, 170.0]))
+    expected = straight_mock.received[-1]
+
+    stopped, _ = _moved()
+    stopped.deactivate()
+    stopped.activate()  # seeded from the measured position, sent "now": its first step is nothing
+    assert not np.allclose(stopped.limit(np.radians([100.0, 170.0])).sent, expected)
+    assert stopped.restore_motion(motion)
+    assert stopped.setpoint.tolist() == list(motion.setpoint)
+    stopped.command(np.radians([100.0, 170.0]))
+    np.testing.assert_array_equal(stopped.arm.received[-1], expected)
+
+
+def test_an_arm_moved_while_stopped_keeps_the_seed_of_where_it_stands():
+    straight, _ = _moved()
+    motion = straight.motion()
+    moved, mock = _moved()
+    moved.deactivate()
+    mock.position = mock.position + np.radians([3.0, 0.0])  # pushed by hand meanwhile
+    moved.activate()
+    sent = len(mock.received)
+    assert not moved.restore_motion(motion)
+    np.testing.assert_allclose(moved.setpoint, mock.position)
+    assert len(mock.received) == sent  # nothing was sent: nothing jumps
+
+
+def test_a_send_time_from_another_clock_counts_as_now():
+    straight, _ = _moved()
+    motion = straight.motion()
+    later, mock = _moved()
+    later.deactivate()
+    later.activate()
+    future = type(motion)(motion.setpoint, motion.sent_at + 1e6)
+    assert later.restore_motion(future)
+    assert later._last_sent_time == mock.clock.now()
+
+
+def test_a_motion_state_is_put_back_only_on_an_active_arm_and_only_inside_the_limits():
+    arm, _ = _moved()
+    motion = arm.motion()
+    arm.deactivate()
+    with pytest.raises(LifecycleError):
+        arm.restore_motion(motion)
+    arm.activate()
+    outside = type(motion)((math.radians(20.0), motion.setpoint[1]), motion.sent_at)
+    assert not arm.restore_motion(outside)
+    assert not arm.restore_motion(type(motion)((motion.setpoint[0],), motion.sent_at))
+
+
+def test_a_backend_without_a_line_has_no_line_counters(safe_arm):
+    arm, _ = safe_arm
+    assert arm.line_counters() == {}

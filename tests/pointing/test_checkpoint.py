@@ -169,6 +169,15 @@ BAD_DOCUMENTS = [
     (_set(["world"], [1, 2]), "meta.world", "Input should be an object"),
     (_set(["format"], "pointing.mran"), "meta.format", "Input should be 'pointing.checkpoint'"),
     (_set(["surprise"], 1), "meta.surprise", "not part of the format"),
+    (_set(["state", "in_force"], {"placement": "wave", "handed_over": False, "note": None}),
+     "meta.state.in_force.placement", "Input should be 'none', 'in_reach' or 'out_of_reach'"),
+    (_set(["state", "in_force"], {"placement": "in_reach", "note": None}), "meta.state.in_force.handed_over",
+     "missing"),
+    (_set(["motion"], {"setpoint": [1.0, 2.0], "sent_at_s": "now"}), "meta.motion.sent_at_s",
+     "Input should be a valid number"),
+    (_set(["motion"], {"setpoint": [1.0, float("nan")], "sent_at_s": 0.0}), "meta.motion.setpoint[1]", ""),
+    (_set(["line_faults"], {"dynamixel": {"timeouts": -1}}), "meta.line_faults.dynamixel.timeouts",
+     "greater than or equal to 0"),
 ]
 
 

@@ -79,7 +79,9 @@ def test_a_camera_fault_stops_the_arm_keeps_the_state_and_the_run_resumes(tmp_pa
     from pointing.run.checkpoint import read
 
     kept = read(run_dir / "checkpoint.npz")
-    assert kept.meta["state"]["iteration"] > 0 and kept.meta["world"] is None
+    # the run as the faulted tick began: the world it was asked to be, and the arm's motion
+    assert kept.meta["state"]["iteration"] > 0 and kept.meta["state"]["tick"] == events[-1]["tick"]
+    assert kept.meta["world"] is not None and kept.meta["motion"] is not None
     assert np.asarray(kept.map_arrays["mran.theta"]).size > 0
     resumed = pointing("run", "--resume", str(run_dir))
     assert resumed.returncode == 0, resumed.stderr

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from tests.pointing.run_helpers import metrics, pointing, short_config, start, wait_for_stage
+from tests.pointing.run_helpers import comparable, metrics, pointing, short_config, start, wait_for_stage
 
 pytestmark = pytest.mark.slow
 
@@ -40,8 +40,9 @@ def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
     assert "Traceback" not in err and not (run / "metrics.json").exists()
     resumed = pointing("run", "--resume", str(run))
     assert resumed.returncode == 0, resumed.stderr
-    m = metrics(run)
-    assert m["finished"] and m["pointing"]["episodes"] == expected["pointing"]["episodes"]
+    # Ctrl-C resumes to the uninterrupted result: the checkpoint at the signal holds the run
+    # as it stood at that tick boundary, the arm's motion included.
+    assert comparable(metrics(run)) == comparable(expected)
 
 
 def test_a_second_writer_of_a_run_is_refused_naming_the_holder(tmp_path, straight):
@@ -81,3 +82,44 @@ def test_an_unusable_out_is_refused_before_anything_starts(tmp_path, kind):
     done = pointing("run", "--out", out)
     assert done.returncode == 2 and word in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+# --- a signal at a tick the run does not checkpoint, sent from inside the loop ---------------
+
+IN_PROCESS = """\
+[learner]
+episodes = 2
+checkpoint_every = 40
+"""
+
+
+@pytest.fixture(scope="module")
+def straight_in_process(tmp_path_factory):
+    from pointing.run.directory import RunDirectory
+    from pointing.run.runner import Runner
+    from pointing.setup.config import load
+
+    directory = tmp_path_factory.mktemp("straight-in-process")
+    (directory / "c.toml").write_text(IN_PROCESS)
+    config = load(directory / "c.toml")
+    return config, Runner(config, RunDirectory(directory / "run")).start().metrics
+
+
+@pytest.mark.parametrize("tick", [195, 213], ids=["stage-b", "stage-c"])
+def test_a_signal_between_checkpoints_resumes_to_the_uninterrupted_result(tmp_path, straight_in_process, tick):
+    """Neither tick is a stage boundary nor a multiple of checkpoint_every in this run, so the
+    checkpoint at the signal is one the uninterrupted run never takes."""
+    from pointing.run.directory import RunDirectory
+    from pointing.run.runner import Runner, Stopped
+
+    config, expected = straight_in_process
+
+    def interrupt(experiment):
+        if experiment.state.tick == tick:
+            signal.raise_signal(signal.SIGTERM)
+
+    with pytest.raises(Stopped) as stopped:
+        Runner(config, RunDirectory(tmp_path / "run"), on_tick=interrupt).start()
+    assert stopped.value.tick == tick and stopped.value.exit_code == 143
+    resumed = Runner(config, RunDirectory(tmp_path / "run")).resume()
+    assert comparable(resumed.metrics) == comparable(expected)

@@ -154,3 +154,34 @@ def test_a_stricter_demonstrator_waits_for_a_clearer_gesture(world: SimWorld) ->
     assert strict.watch(Seen(off)) is False
     np.testing.assert_array_equal(world.object_xy(), target)
     assert strict.watch(Seen(pose)) is True
+
+
+def test_a_placement_is_made_again_where_its_note_says_drawing_nothing(world: SimWorld) -> None:
+    before = ScriptedDemonstrator(world.spec, world, world.options)
+    before.place(Placement.OUT_OF_REACH)
+    note, where = before.note(), world.object_xy()
+    assert note["xy"] == where.tolist() and note["pose"] is not None
+    after = ScriptedDemonstrator(world.spec, world, world.options)  # a new process's, as on a resume
+    after.place(Placement.IN_REACH)  # the object is somewhere else now
+    drawn = after.rng.bit_generator.state
+    after.place_again(Placement.OUT_OF_REACH, handed_over=False, note=note, seen_px=[1.0, 2.0])
+    np.testing.assert_array_equal(world.object_xy(), where)
+    assert after.rng.bit_generator.state == drawn
+    assert after.last_placement is Placement.OUT_OF_REACH
+    np.testing.assert_array_equal(after.last_target, before.last_target)
+    np.testing.assert_array_equal(after.last_pose, before.last_pose)
+    after.place_again(Placement.OUT_OF_REACH, handed_over=True, note={**note, "xy": [0.05, 0.2]})
+    np.testing.assert_array_equal(world.object_xy(), [0.05, 0.2])
+    np.testing.assert_array_equal(after.last_push, [0.05, 0.2])
+
+
+def test_without_a_note_a_new_placement_of_the_kind_is_made(world: SimWorld) -> None:
+    demo = ScriptedDemonstrator(world.spec, world, world.options)
+    world.remove_object()
+    demo.place_again(Placement.IN_REACH, handed_over=False, note=None)
+    xy = world.object_xy()
+    assert xy is not None and reachable(world.spec.arm, xy) and demo.last_placement is Placement.IN_REACH
+    demo.place_again(Placement.OUT_OF_REACH, handed_over=True, note=None)
+    hand = forward(world.spec.arm, world.arm.read()[0])
+    gap = world.options.fingertip_radius_m + 2 * world.options.object_radius_m
+    assert math.isclose(float(np.linalg.norm(world.object_xy() - hand)), gap, rel_tol=1e-6)

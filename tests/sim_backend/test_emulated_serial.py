@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from tests.pointing.run_helpers import assert_short_run_finishes, move_and_compare_with_the_sim, open_backend_named

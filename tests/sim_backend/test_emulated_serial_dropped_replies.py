@@ -49,6 +49,9 @@ def test_a_full_run_with_five_percent_dropped_replies_finishes(tmp_path, monkeyp
     assert m["backend"] == "serial-emu" and m["finished"] is True
     assert {s["name"] for s in m["stages"]} == STAGES
     assert m["pointing"]["episodes"] == 30 and m["evaluation"]["n_reach"] == 20
+    line = m["line_faults"]["dynamixel"]  # the run's own line, as metrics.json reports it
+    assert line["timeouts"] > 0 and line["skipped_replies"] > 0 and line["retries"] > 0
+    assert line["device_faults"] == 0 and line["requests"] > line["timeouts"]
     assert robots, "the run opened no backend"
     for robot in robots:  # the run itself, then the evaluation's own robot
         dynamixel, injected = robot.extras["dynamixel"], robot.extras["emulator"].faults.injected

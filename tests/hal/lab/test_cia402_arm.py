@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 
 from firmware_iface.cia402 import Cia402Emulator, JointScaling, State
 from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK
-from hal.lab.can_robot import Options, open_arm, open_robot
-from hal.lab.cia402_arm import Cia402Arm
 from hal.config_schema import ConfigError, validate
 from hal.errors import DeviceFault, NotEnabledError, UnsafeCommandError
+from hal.lab.can_robot import Options, open_arm, open_robot
+from hal.lab.cia402_arm import Cia402Arm
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec
@@ -102,7 +102,7 @@ def test_nothing_outside_the_calibrated_limits_reaches_the_drives(active, comman
     emulator, arm, safe, _ = active
     for command in commands:
         safe.command(np.array(command))
-    for k, nid in enumerate(IDS):
+    for nid in IDS:
         low, high = arm.limits_counts[nid]
         received = emulator[nid].received_targets
         assert all(low <= t <= high for t in received), (nid, low, high, received)

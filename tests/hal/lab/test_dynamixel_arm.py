@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 from firmware_iface.dynamixel import MODELS, DynamixelChainEmulator, LineFaults
 from hal.clock import ManualClock
 from hal.config_schema import ConfigError, validate
-from hal.lab.dynamixel_arm import DynamixelArm
 from hal.errors import DeviceFault, EStopLatchedError, HalError, UnsafeCommandError
+from hal.lab.dynamixel_arm import DynamixelArm
+from hal.lab.serial_robot import DEFAULT_ZERO_OFFSETS, Options, open_arm, open_robot
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
-from hal.lab.serial_robot import DEFAULT_ZERO_OFFSETS, Options, open_arm, open_robot
 from hal.spec import CameraSpec
 from tests.hal.conftest import SAFETY, SPEC
 

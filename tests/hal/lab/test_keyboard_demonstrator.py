@@ -35,3 +35,26 @@ def test_closed_input_is_an_error_not_a_hang():
     person = KeyboardDemonstrator(io.StringIO(""), io.StringIO())
     with pytest.raises(EOFError, match="standard input closed"):
         person.place(Placement.IN_REACH)
+
+
+def test_a_resumed_run_asks_for_the_object_back_where_it_was_and_waits():
+    out = io.StringIO()
+    typed = io.StringIO("\n")
+    person = KeyboardDemonstrator(typed, out)
+    person.place_again(Placement.OUT_OF_REACH, handed_over=False, note=None, seen_px=[412.4, 133.6])
+    said = out.getvalue()
+    assert "The run is resuming" in said and "(the camera saw it at pixel (412, 134))" in said
+    assert "back where you last placed it, beyond the arm's reach" in said
+    assert typed.read() == ""  # Enter was waited for
+
+
+def test_an_object_handed_over_is_asked_back_beside_the_hand():
+    out = io.StringIO()
+    KeyboardDemonstrator(io.StringIO("\n"), out).place_again(Placement.OUT_OF_REACH, handed_over=True, note=None)
+    assert "beside the robot's hand" in out.getvalue() and "pixel" not in out.getvalue()
+
+
+def test_closed_input_while_putting_the_object_back_is_an_error_not_a_hang():
+    person = KeyboardDemonstrator(io.StringIO(""), io.StringIO())
+    with pytest.raises(EOFError, match="put back"):
+        person.place_again(Placement.IN_REACH, handed_over=False, note=None)

@@ -15,8 +15,8 @@ import pytest
 
 from hal.config_schema import ConfigError
 from hal.errors import DeviceFault, StaleFrameError
-from hal.spec import CameraSpec
 from hal.lab.usb_camera import V4L2_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL, UsbCamera, fourcc_text
+from hal.spec import CameraSpec
 
 W, H = 320, 240
 SPEC = CameraSpec(width=W, height=H, max_frame_age=0.2)
@@ -68,10 +68,10 @@ class FakeCapture:
         self.opened = dev.present
         self.cap = cv2.VideoCapture(dev.video) if self.opened else None
 
-    def isOpened(self) -> bool:  # noqa: N802 - OpenCV's spelling
+    def isOpened(self) -> bool:
         return self.opened
 
-    def getBackendName(self) -> str:  # noqa: N802
+    def getBackendName(self) -> str:
         return "FAKE_V4L2"
 
     def release(self) -> None:
