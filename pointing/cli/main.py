@@ -62,8 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="print the full traceback of an unexpected error")
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
-                        help="what goes to stderr besides errors: progress lines without a terminal, "
-                             "the devices' own log")
+                        help="what goes to stderr besides errors: progress lines without a terminal; "
+                             "debug adds the libraries' own log (canopen, python-can)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     config = sub.add_parser("config", help="print or check the configuration")
@@ -145,8 +145,12 @@ def _evaluation_model() -> type[pydantic.BaseModel]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s: %(message)s",
-                        datefmt="%H:%M:%S", stream=sys.stderr)
+    # Our own lines at the level asked for; the libraries' (canopen logs every SDO at INFO)
+    # only from warnings up, unless everything is asked for with debug.
+    level = args.log_level.upper()
+    logging.basicConfig(level="DEBUG" if level == "DEBUG" else "WARNING",
+                        format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
+    logging.getLogger("pointing").setLevel(level)
     try:
         return _dispatch(args)
     except ConfigError as exc:
