@@ -44,10 +44,10 @@ class RobotSpec:
 class Robot:
     """An opened backend: the arm behind its safety layer, the camera, the demonstrator."""
 
-    name: str
     arm: ArmInterface
     camera: Camera
     demonstrator: Demonstrator
+    name: str = ""  # the backend's registry name, set by BackendDescriptor.open
     truth: GroundTruth | None = None
     resumable: Resumable | None = None
     extras: dict[str, Any] = field(default_factory=dict)
@@ -102,6 +102,7 @@ class BackendDescriptor:
 
     def open(self, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
         robot: Robot = self._load().open_robot(spec, options)
+        robot.name = self.name  # a backend's name is written here only, not in its module
         return robot
 
 

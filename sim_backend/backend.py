@@ -19,7 +19,6 @@ __all__ = ["Options", "assemble", "open_robot"]
 
 
 def assemble(
-    name: str,
     spec: RobotSpec,
     options: Options,
     world: SimWorld,
@@ -34,7 +33,6 @@ def assemble(
     demonstrator, the world as ground truth, and snapshots. Shared by every sim-world backend."""
     demonstrator = ScriptedDemonstrator(spec, world, options)
     return Robot(
-        name=name,
         arm=arm,
         camera=SimCamera(world, clock),
         demonstrator=demonstrator,
@@ -50,7 +48,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
     try:
         clock = SimClock(world)
         arm = SafeArm(SimArm(world, clock), spec.safety)
-        return assemble("sim", spec, options, world, clock, arm)
+        return assemble(spec, options, world, clock, arm)
     except Exception:
         world.close()
         raise

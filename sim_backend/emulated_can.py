@@ -255,7 +255,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             world.close()
 
         return assemble(
-            "can-emu", spec, options, world, clock, safe, close=close,
+            spec, options, world, clock, safe, close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             extras={"emulator": emulator, "bridge": bridge, "cia402": arm},
         )

@@ -177,7 +177,6 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             world.close()
 
         return assemble(
-            "serial-emu",
             spec,
             options,
             world,

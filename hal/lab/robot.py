@@ -9,7 +9,7 @@ from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 
 
-def lab_robot(name: str, spec: RobotSpec, arm: SafeArm,
+def lab_robot(spec: RobotSpec, arm: SafeArm,
               camera: UsbCameraOptions | FileCameraOptions) -> Robot:
     """Devices come back unconfigured; the arm is closed again if the camera cannot be built."""
     try:
@@ -17,4 +17,4 @@ def lab_robot(name: str, spec: RobotSpec, arm: SafeArm,
     except BaseException:
         arm.close()
         raise
-    return Robot(name=name, arm=arm, camera=opened, demonstrator=KeyboardDemonstrator())
+    return Robot(arm=arm, camera=opened, demonstrator=KeyboardDemonstrator())

@@ -125,4 +125,4 @@ def open_arm(spec: RobotSpec, options: Options) -> SafeArm:
 def open_robot(spec: RobotSpec, options: Options) -> Robot:
     """The lab's robot: the Dynamixel arm, the USB camera (or a recording) and the person at
     the keyboard as the demonstrator. Devices come back unconfigured."""
-    return lab_robot("serial", spec, open_arm(spec, options), options.camera)
+    return lab_robot(spec, open_arm(spec, options), options.camera)

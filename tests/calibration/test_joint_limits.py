@@ -75,7 +75,7 @@ def _context(answers: Answers, stops_deg=LIMITS_DEG) -> tuple[Context, HardStopA
                                    hold_tolerance=math.radians(2)))
     arm.configure()
     arm.activate()
-    robot = Robot("mock", arm, camera=None, demonstrator=None)  # type: ignore[arg-type] - this step never looks
+    robot = Robot(arm, camera=None, demonstrator=None, name="mock")  # type: ignore[arg-type] - this step never looks
     defaults = Defaults(hand=None, object=None, min_area_px=20, kernel_px=3, limits_deg=LIMITS_DEG,  # type: ignore[arg-type]
                         rest_pose_deg=(105.0, 70.0), rest_radius_px=25.0, eye_offset_m=0.34, cover_threshold_px=10.0)
     return Context(robot, defaults, answers, Path("unused")), mock

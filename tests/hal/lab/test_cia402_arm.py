@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from firmware_iface.cia402 import Cia402Emulator, JointScaling, State
 from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK
+from hal import registry
 from hal.config_schema import ConfigError, validate
 from hal.errors import DeviceFault, NotEnabledError, UnsafeCommandError
 from hal.lab.can_robot import Options, open_arm, open_robot
@@ -176,7 +177,7 @@ def test_options_and_registry_entry(tmp_path):
         validate(Options, {**section, "camera": {"kind": "file"}}, "test", prefix="can")
     with_camera = validate(Options, {**section, "camera": {"kind": "file", "path": str(_recording(tmp_path))}},
                            "test", prefix="can")
-    robot = open_robot(spec, with_camera)
+    robot = registry.open_robot("can", spec, with_camera)  # as `--backend can` opens it
     try:
         assert robot.name == "can" and type(robot.camera).__name__ == "FileCamera"
         assert type(robot.demonstrator).__name__ == "KeyboardDemonstrator"
