@@ -9,6 +9,7 @@ foresee, one line saying where the full traceback was written (`--debug` prints 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import os
 import sys
@@ -100,9 +101,9 @@ def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argp
     """`run`, `evaluate` and `plots`; the flags' bounds are the config schema's, looked up when parsed."""
     p = sub.add_parser("run", help="run the whole developmental experiment")
     add_common(p)
-    p.add_argument("--seed", type=int_of(_config_model, "seed"),
+    p.add_argument("--seed", type=int_of(_schema("Config"), "seed"),
                    help="seeds the world, the learner and the demonstrator (default: the config's, 0)")
-    p.add_argument("--episodes", type=int_of(_learner_model, "episodes"),
+    p.add_argument("--episodes", type=int_of(_schema("LearnerConfig"), "episodes"),
                    help="pointing episodes, one out-of-reach object each (default: the config's, 30)")
     p.add_argument("--out", type=Path, help="run directory (default: runs/<backend>-seed<N>-<time>)")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its last checkpoint")
@@ -112,11 +113,11 @@ def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argp
 
     p = sub.add_parser("evaluate", help="test a run's learned state on fresh targets")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR")
-    p.add_argument("--seed", type=int_of(_evaluation_model, "seed"),
+    p.add_argument("--seed", type=int_of(_schema("EvaluationConfig"), "seed"),
                    help="the evaluation's own seed (default: the run config's evaluation.seed, 1000)")
-    p.add_argument("--reach-targets", type=int_of(_evaluation_model, "reach_targets"),
+    p.add_argument("--reach-targets", type=int_of(_schema("EvaluationConfig"), "reach_targets"),
                    help="fresh reachable targets (default: the run config's, 200)")
-    p.add_argument("--point-targets", type=int_of(_evaluation_model, "point_targets"),
+    p.add_argument("--point-targets", type=int_of(_schema("EvaluationConfig"), "point_targets"),
                    help="fresh out-of-reach targets (default: the run config's, 200)")
     p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
 
@@ -125,22 +126,12 @@ def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argp
 
 
 # The schema is imported when a flag is parsed, not when the parser is built: `--help` stays quick.
-def _config_model() -> type[pydantic.BaseModel]:
-    from pointing.setup.config import Config
+def _schema(name: str) -> Callable[[], type[pydantic.BaseModel]]:
+    def model() -> type[pydantic.BaseModel]:
+        found: type[pydantic.BaseModel] = getattr(importlib.import_module("pointing.setup.config"), name)
+        return found
 
-    return Config
-
-
-def _learner_model() -> type[pydantic.BaseModel]:
-    from pointing.setup.config import LearnerConfig
-
-    return LearnerConfig
-
-
-def _evaluation_model() -> type[pydantic.BaseModel]:
-    from pointing.setup.config import EvaluationConfig
-
-    return EvaluationConfig
+    return model
 
 
 def main(argv: Sequence[str] | None = None) -> int:
