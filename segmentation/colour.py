@@ -25,6 +25,7 @@ saturation_min = 0 selects every grey pixel: keep saturation_min above zero.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -165,9 +166,41 @@ class Opening:
         return cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._kernel)
 
 
+    @property
+    def reach_px(self) -> int:
+        """How far from a selected pixel the opening can change a pixel, plus one: a window of
+        the mask padded by this much opens exactly as the whole mask does inside it."""
+        return 1 + (0 if self._kernel is None else self._kernel.shape[0] // 2)
+
+
+def select_each(image: np.ndarray, masks: Sequence[ColourMask], opening: Opening) -> list[np.ndarray]:
+    """The opened masks (uint8, 0 or 255, the frame's size) of each colour in one HSV
+    conversion of a BGR frame.
+
+    Only the box around the pixels that any colour's saturation and value floors let through
+    (widened by the opening's reach) is looked up, masked and opened: outside it every mask
+    is 0 whatever the hue, and inside it the result is the whole frame's, pixel for pixel.
+    A sim frame's coloured pixels are the two balls; a camera's frame may be coloured
+    everywhere, and then the box is the frame."""
+    hsv, _ = to_hsv(image)
+    floor = np.min([m.low for m in masks], axis=0)
+    x, y, w, h = cv2.boundingRect(cv2.inRange(hsv, floor, masks[0].high))
+    out = [np.zeros(hsv.shape[:2], np.uint8) for _ in masks]
+    if w == 0:
+        return out
+    pad = opening.reach_px
+    x0, y0 = max(0, x - pad), max(0, y - pad)
+    x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
+    window = np.ascontiguousarray(hsv[y0:y1, x0:x1])
+    hue = cv2.extractChannel(window, 0)
+    for mask, selected in zip(masks, out):
+        selected[y0:y1, x0:x1] = opening(mask(window, hue))
+    return out
+
+
 def select(image: np.ndarray, colour: ColourRange, kernel_px: int) -> np.ndarray:
     """The opened mask (uint8, 0 or 255) of the pixels `colour` selects in a BGR frame."""
-    return Opening(kernel_px)(ColourMask(colour)(*to_hsv(image)))
+    return select_each(image, [ColourMask(colour)], Opening(kernel_px))[0]
 
 
 # --- regions ---------------------------------------------------------------------------------

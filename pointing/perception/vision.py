@@ -35,7 +35,7 @@ from segmentation.colour import (
     finite_in,
     hue_lut,
     largest_region,
-    to_hsv,
+    select_each,
 )
 
 # The colour primitives are re-exported: callers keep importing them from here.
@@ -109,8 +109,7 @@ class Segmenter:
         self._open = Opening(params.kernel_px)
 
     def masks(self, image: np.ndarray) -> Masks:
-        hsv, hue = to_hsv(image)
-        return Masks(self._open(self._hand(hsv, hue)), self._open(self._object(hsv, hue)))
+        return Masks(*select_each(image, [self._hand, self._object], self._open))
 
     def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
         masks = self.masks(image)

@@ -206,6 +206,46 @@ def test_any_circle_inside_the_image_is_found(radius: float, fu: float, fv: floa
     assert error(detect(image, PARAMS).hand, centre) <= 1.0
 
 
+def opencv_masks(image: np.ndarray, params: VisionParams) -> tuple[np.ndarray, np.ndarray]:
+    """Both opened masks the plain way: every pixel of the frame through OpenCV, nothing of ours
+    but the lookup table of the hue range."""
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV_FULL)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.kernel_px, params.kernel_px))
+    out = []
+    for colour in (params.hand, params.object):
+        low = (0, math.ceil(colour.saturation_min * 255 - 1e-9), math.ceil(colour.value_min * 255 - 1e-9))
+        raw = cv2.bitwise_and(cv2.LUT(hsv[..., 0].copy(), hue_lut(colour)), cv2.inRange(hsv, low, (255, 255, 255)))
+        out.append(cv2.morphologyEx(raw, cv2.MORPH_OPEN, kernel))
+    return out[0], out[1]
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    blobs=st.integers(0, 6),
+    kernel_px=st.sampled_from([1, 3, 5, 7]),
+    grey=st.booleans(),
+    noise=st.sampled_from([0.0, 3.0, 40.0]),
+)
+def test_the_masks_are_the_whole_frames_masks_pixel_for_pixel(seed: int, blobs: int, kernel_px: int,
+                                                              grey: bool, noise: float) -> None:
+    # Only the box of pixels that pass a saturation and value floor is masked and opened: blobs
+    # at the edges and corners, specks, noise that colours every pixel, nothing coloured at all.
+    rng = np.random.default_rng(seed)
+    image = blank((128, 128, 128)) if grey else rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+    for _ in range(blobs):
+        colour = bgr(float(rng.choice([30.0, 330.0, 0.0, float(rng.uniform(0, 360))])), float(rng.uniform(0.3, 1)))
+        centre = (float(rng.uniform(-10, W + 10)), float(rng.uniform(-10, H + 10)))
+        disc(image, centre, float(rng.uniform(0.5, 40)), colour)
+    if noise:
+        image = np.clip(image + rng.normal(0.0, noise, image.shape), 0, 255).astype(np.uint8)
+    params = dataclasses.replace(PARAMS, kernel_px=kernel_px)
+    found = detect(image, params, with_masks=True).masks
+    assert found is not None
+    hand, obj = opencv_masks(image, params)
+    assert np.array_equal(found.hand, hand) and np.array_equal(found.object, obj)
+
+
 # --- input validation ------------------------------------------------------------------------
 
 
