@@ -216,7 +216,7 @@ class Arm(Lifecycle, ABC):
                 self.device_name,
                 f"{what} needs {len(self.joint_names)} positions, got shape {target.shape}",
             )
-        if not np.all(np.isfinite(target)):
+        if not np.isfinite(target).all():
             raise UnsafeCommandError(self.device_name, f"non-finite {what} refused: {target}")
         return target
 

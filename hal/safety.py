@@ -224,14 +224,16 @@ class SafeArm:
                 self.device_name,
                 f"command needs {len(self.limits)} positions, got shape {requested.shape}",
             )
-        if not np.all(np.isfinite(requested)):
+        # Array methods, not np.all/np.clip: this runs twice a control cycle, and numpy's
+        # module-level wrappers cost more than the arithmetic on a handful of joints.
+        if not np.isfinite(requested).all():
             raise UnsafeCommandError(
                 self.device_name, f"non-finite command refused, nothing sent: {requested}"
             )
         reasons: list[str] = []
         target = self._clip_to_limits(requested, reasons)
         sent = self._rate_limited(target, reasons)
-        clipped = not np.array_equal(sent, requested)
+        clipped = bool((sent != requested).any())
         return CommandResult(requested, sent, clipped, tuple(reasons))
 
     def command(self, positions: np.ndarray) -> CommandResult:
@@ -268,8 +270,8 @@ class SafeArm:
                 clock.sleep(self.safety.control_period)
                 state = self._observed(self.arm.read())
                 self.check_held(state)
-                arrived = np.all(np.abs(state.positions - goal) <= tolerance)
-                if arrived and self._setpoint is not None and np.array_equal(self._setpoint, goal):
+                arrived = (np.abs(state.positions - goal) <= tolerance).all()
+                if arrived and self._setpoint is not None and (self._setpoint == goal).all():
                     self._watchdog_armed = False
                     return MoveResult(state, target)
                 if clock.now() > deadline:
@@ -333,7 +335,7 @@ class SafeArm:
 
     def _clip_to_limits(self, requested: np.ndarray, reasons: list[str]) -> np.ndarray:
         target = requested.copy()
-        if np.all(requested >= self._low) and np.all(requested <= self._high):
+        if (requested >= self._low).all() and (requested <= self._high).all():
             return target  # the usual case, checked at once
         for i, (name, lim) in enumerate(zip(self.joint_names, self.limits)):
             if requested[i] < lim.lower or requested[i] > lim.upper:
@@ -351,11 +353,13 @@ class SafeArm:
         elapsed = max(0.0, self.arm.clock.now() - self._last_sent_time)
         max_step = self.safety.max_speed * min(elapsed, self.safety.control_period)
         step = target - self._setpoint
-        limited = self._setpoint + np.clip(step, -max_step, max_step)
-        for i in np.flatnonzero(np.abs(step) > max_step):
-            reasons.append(f"{self.joint_names[i]} rate-limited to {math.degrees(self.safety.max_speed):.1f} deg/s")
+        limited = self._setpoint + np.minimum(np.maximum(step, -max_step), max_step)
+        over = np.abs(step) > max_step
+        if over.any():
+            for i in np.flatnonzero(over):
+                reasons.append(f"{self.joint_names[i]} rate-limited to {math.degrees(self.safety.max_speed):.1f} deg/s")
         # Clipping after the step keeps a set-point that started outside new limits moving in.
-        return np.clip(limited, *self._bounds())
+        return np.minimum(np.maximum(limited, self._low), self._high)
 
     def _observed(self, item: _Seen) -> _Seen:
         if self.observer is not None:

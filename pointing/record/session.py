@@ -8,6 +8,7 @@ is on disk with it, and a kill -9 loses at most the ticks the resume repeats any
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import foxglove
+import numpy as np
 from foxglove.channels import CompressedImageChannel, ImageAnnotationsChannel
 from foxglove.mcap import MCAPWriteOptions
 
@@ -134,9 +136,11 @@ def _number(value: float) -> str:
     return repr(x) if math.isfinite(x) else "null"
 
 
-def _degrees(radians: Any) -> str:
-    return "[" + ",".join(_number(round(math.degrees(float(v)), 4)) for v in radians) + "]"
+def _degrees(radians: np.ndarray) -> str:
+    return "[" + ",".join([_number(round(math.degrees(v), 4)) for v in radians.tolist()]) + "]"
 
 
+@functools.lru_cache(maxsize=1024)
 def _text(value: str) -> str:
+    # Joint names and limit reasons repeat in every message of the trace: quoted once each.
     return json.dumps(str(value))
