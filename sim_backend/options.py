@@ -13,8 +13,8 @@ from pathlib import Path
 from pydantic import Field, field_validator
 
 from hal.config_schema import Strict, interval
-from hal.lab.can_robot import DriveOptions
-from hal.lab.serial_robot import ChainOptions
+from hal.lab.can_options import DriveOptions
+from hal.lab.serial_options import ChainOptions
 
 
 class ChainEmulatorOptions(ChainOptions):

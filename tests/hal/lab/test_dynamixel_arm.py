@@ -15,7 +15,8 @@ from hal.clock import ManualClock
 from hal.config_schema import ConfigError, validate
 from hal.errors import DeviceFault, EStopLatchedError, HalError, UnsafeCommandError
 from hal.lab.dynamixel_arm import DynamixelArm
-from hal.lab.serial_robot import DEFAULT_ZERO_OFFSETS, Options, open_arm, open_robot
+from hal.lab.serial_options import DEFAULT_ZERO_OFFSETS, Options
+from hal.lab.serial_robot import open_arm, open_robot
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec

@@ -1,0 +1,114 @@
+"""The `[serial]` section's schema: what the host must know about the lab's Dynamixel chain.
+
+Apart from the backend (`hal.lab.serial_robot`) so that reading a config never loads the
+Dynamixel code: the emulated chain of `[sim]` shares `ChainOptions`, and every sim command
+reads it. See `hal.lab.serial_robot` for the section as a lab writes it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field, field_validator
+
+from hal.config_schema import Strict
+from hal.lab.camera_options import CameraOptions, UsbCameraOptions
+
+__all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "Options"]
+
+BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)  # what X-series servos offer
+
+# Joint angle 0 at these ticks keeps the default limits (J1 30..110 deg, J2 60..180 deg) on
+# one turn of 0..4095; the real values come from the calibration wizard.
+DEFAULT_ZERO_OFFSETS = (1024, 683, 2048, 2048, 2048, 2048)
+
+
+class ChainOptions(Strict):
+    """What the host must know about the chain: ids, calibration, timing of the protocol."""
+
+    ids: tuple[int, int, int, int, int, int] = Field(
+        (1, 2, 3, 4, 5, 6), description="servo ids: J1, J2, then the four held joints (ours)"
+    )
+    zero_offset_ticks: tuple[int, int, int, int, int, int] = Field(
+        DEFAULT_ZERO_OFFSETS, description="servo tick at joint angle 0, per id (calibration)"
+    )
+    direction: tuple[int, int, int, int, int, int] = Field(
+        (1, 1, 1, 1, 1, 1), description="+1 when ticks grow with the joint angle, -1 otherwise (calibration)"
+    )
+    timeout_s: float = Field(0.1, gt=0.0, le=5.0, description="wait for a status packet, s (ours)")
+    retries: int = Field(
+        2, ge=0, le=10, description="retries of a lost or garbled reply before a fault (ours)"
+    )
+    following_error_deg: float = Field(
+        5.0, gt=0.0, le=90.0, description="a joint this far from its goal and not moving is stuck, deg (ours)"
+    )
+    stall_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="for this long, s (ours)")
+    held_margin_deg: float = Field(
+        2.0, gt=0.0, le=20.0, description="servo limits of a held joint: hold position +- this, deg (ours)"
+    )
+
+    @field_validator("ids")
+    @classmethod
+    def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(not 0 <= i <= 252 for i in v):
+            raise ValueError(f"servo ids must be in 0..252, got {list(v)}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"servo ids must be distinct, got {list(v)}")
+        return v
+
+    @field_validator("zero_offset_ticks")
+    @classmethod
+    def _offsets(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(not 0 <= t <= 4095 for t in v):
+            raise ValueError(f"zero offsets must be ticks in 0..4095, got {list(v)}")
+        return v
+
+    @field_validator("direction")
+    @classmethod
+    def _directions(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if any(d not in (1, -1) for d in v):
+            raise ValueError(f"each direction must be 1 or -1, got {list(v)}")
+        return v
+
+    def arm_kwargs(self) -> dict[str, Any]:
+        return {
+            "ids": self.ids,
+            "zero_offset_ticks": self.zero_offset_ticks,
+            "directions": self.direction,
+            "timeout_s": self.timeout_s,
+            "retries": self.retries,
+            "following_error_deg": self.following_error_deg,
+            "stall_timeout_s": self.stall_timeout_s,
+            "held_margin_deg": self.held_margin_deg,
+        }
+
+
+class Options(ChainOptions):
+    # No default: /dev/ttyUSB0 is whichever adapter the kernel numbered first this boot, so a
+    # default would open the wrong device as readily as the right one.
+    port: str | None = Field(
+        None,
+        min_length=1,
+        description="required for the serial backend, no default: any pyserial URL, best the adapter's "
+                    "stable /dev/serial/by-id/... path (`pointing devices` lists them) (ours)",
+    )
+    baudrate: int = Field(
+        57600, description="line rate, baud: the servos' Baud Rate register (XM430 default 57600)"
+    )
+    camera: CameraOptions = Field(default_factory=UsbCameraOptions, description="the camera over the table")
+
+    @field_validator("baudrate")
+    @classmethod
+    def _baud(cls, v: int) -> int:
+        if v not in BAUD_RATES:
+            rates = ", ".join(str(b) for b in BAUD_RATES)
+            raise ValueError(f"{v} is not a Dynamixel X-series rate ({rates})")
+        return v
+
+    def unset_required(self) -> dict[str, str]:
+        """Keys the serial backend needs that have no default, with why: checked when the
+        config names this backend, and again when the arm is opened."""
+        if self.port is not None:
+            return {}
+        return {"port": "not set, and there is no default (a /dev/ttyUSBn number changes across reboots); run "
+                        "`pointing devices` and set [serial] port to the adapter's /dev/serial/by-id/... path"}
