@@ -113,6 +113,22 @@ def interval(value: tuple[float, float], low: float, high: float, unit: str) -> 
     return value
 
 
+def bus_ids(value: tuple[int, ...], low: int, high: int, what: str) -> tuple[int, ...]:
+    """A validator body for the ids of the devices on one bus: each in [low, high], no two alike."""
+    if any(not low <= i <= high for i in value):
+        raise ValueError(f"{what} must be in {low}..{high}, got {list(value)}")
+    if len(set(value)) != len(value):
+        raise ValueError(f"{what.split(' (')[0]} must be distinct, got {list(value)}")
+    return value
+
+
+def signs(value: tuple[int, ...]) -> tuple[int, ...]:
+    """A validator body for per-joint directions: +1 or -1 each."""
+    if any(d not in (1, -1) for d in value):
+        raise ValueError(f"each direction must be 1 or -1, got {list(value)}")
+    return value
+
+
 ShoulderRangeDeg = Annotated[tuple[float, float], pydantic.AfterValidator(lambda v: interval(v, -180.0, 180.0, "deg"))]
 """A J1 range [lower, upper], deg, as every file writes it."""
 ElbowRangeDeg = Annotated[tuple[float, float], pydantic.AfterValidator(lambda v: interval(v, 0.0, 180.0, "deg"))]

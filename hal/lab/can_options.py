@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import Field, field_validator, model_validator
 
-from hal.config_schema import Strict
+from hal.config_schema import Strict, bus_ids, signs
 from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 
 if TYPE_CHECKING:
@@ -101,11 +101,7 @@ class DriveOptions(Strict):
     @field_validator("node_ids")
     @classmethod
     def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if any(not 1 <= i <= 126 for i in v):
-            raise ValueError(f"node ids must be in 1..126 (127 is the host), got {list(v)}")
-        if len(set(v)) != len(v):
-            raise ValueError(f"node ids must be distinct, got {list(v)}")
-        return v
+        return bus_ids(v, 1, 126, "node ids (127 is the host)")
 
     @field_validator("counts_per_rev")
     @classmethod
@@ -124,9 +120,7 @@ class DriveOptions(Strict):
     @field_validator("direction")
     @classmethod
     def _directions(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if any(d not in (1, -1) for d in v):
-            raise ValueError(f"each direction must be 1 or -1, got {list(v)}")
-        return v
+        return signs(v)
 
     def scalings(self) -> tuple[JointScaling, ...]:
         from firmware_iface.cia402.units import JointScaling

@@ -11,7 +11,7 @@ from typing import Any
 
 from pydantic import Field, field_validator
 
-from hal.config_schema import Strict
+from hal.config_schema import Strict, bus_ids, signs
 from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 
 __all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "Options"]
@@ -50,11 +50,7 @@ class ChainOptions(Strict):
     @field_validator("ids")
     @classmethod
     def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if any(not 0 <= i <= 252 for i in v):
-            raise ValueError(f"servo ids must be in 0..252, got {list(v)}")
-        if len(set(v)) != len(v):
-            raise ValueError(f"servo ids must be distinct, got {list(v)}")
-        return v
+        return bus_ids(v, 0, 252, "servo ids")
 
     @field_validator("zero_offset_ticks")
     @classmethod
@@ -66,9 +62,7 @@ class ChainOptions(Strict):
     @field_validator("direction")
     @classmethod
     def _directions(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        if any(d not in (1, -1) for d in v):
-            raise ValueError(f"each direction must be 1 or -1, got {list(v)}")
-        return v
+        return signs(v)
 
     def arm_kwargs(self) -> dict[str, Any]:
         return {
