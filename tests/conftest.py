@@ -1,8 +1,17 @@
-"""Suite-wide collection order."""
+"""Suite-wide collection order, and compiled modules kept across the suite's processes."""
 
 from __future__ import annotations
 
+import os
+import sys
+
 import pytest
+
+# The suite starts a hundred-odd Python processes (the commands under test, evaluation and
+# sweep workers). A machine that sets PYTHONDONTWRITEBYTECODE (this one and its CI do) would
+# have each of them compile all of our modules again; the first one keeps them instead.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -16,7 +16,9 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
     directory = tmp_path_factory.mktemp("straight")
-    config = quick_config(directory)
+    # Eight episodes: the signal is sent once the log shows stage (c), which it shows only at a
+    # checkpoint, and two episodes were over before a signal could reach them.
+    config = quick_config(directory, episodes=8)
     done = pointing("run", "--config", str(config), "--out", str(directory / "run"))
     assert done.returncode == 0, done.stderr
     return config, metrics(directory / "run")
