@@ -35,8 +35,9 @@ def swept(tmp_path_factory):
     """Seeds 0-1 of a quick config and of a config whose runs fail, two at a time; and seed 1
     of the quick config made alone, as `pointing run` makes it."""
     root = tmp_path_factory.mktemp("sweep")
-    # six episodes: a run killed once it is in stage (b) still has a second of learning ahead
-    config = quick_config(root, episodes=6)
+    # ten episodes: a run killed once its log shows stage (b) still has learning ahead of it
+    # (six were about a second on this machine once the sim got faster; the kill must come first)
+    config = quick_config(root, episodes=10)
     drill = root / "drill.toml"
     drill.write_text(QUICK_RUN + DRILL)
     done = _sweep("--seeds", "0-1", "--config", str(config), "--config", str(drill), "--jobs", "2",
