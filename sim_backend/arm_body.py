@@ -28,6 +28,9 @@ def to_table(q: np.ndarray) -> np.ndarray:
     return np.array([q[0], math.pi - q[1]])
 
 
+_CUBE = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+
+
 class ArmBody:
     """Position motors on every joint: the two active ones follow set-points, the wrist holds.
 
@@ -118,6 +121,29 @@ class ArmBody:
         for name, (q, v) in states.items():
             pybullet.resetJointState(self.body, self.joint_indices[name], q, v, physicsClientId=self.client)
         self.drive(targets)
+
+    def visual_corners(self) -> np.ndarray:
+        """The world corners (n, 8, 3) of the box around each of the arm's visual shapes, as
+        they stand now: what the camera can see of the arm lies inside them."""
+        corners = []
+        for shape in pybullet.getVisualShapeData(self.body, physicsClientId=self.client):
+            link, kind, dims, local_pos, local_orn = shape[1], shape[2], shape[3], shape[5], shape[6]
+            if link == -1:
+                pos, orn = pybullet.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+            else:
+                state = pybullet.getLinkState(self.body, link, computeForwardKinematics=True,
+                                              physicsClientId=self.client)
+                pos, orn = state[4], state[5]
+            centre, turn = pybullet.multiplyTransforms(pos, orn, local_pos, local_orn)
+            if kind == pybullet.GEOM_BOX:
+                half = np.asarray(dims[:3], dtype=float) / 2
+            elif kind == pybullet.GEOM_SPHERE:
+                half = np.full(3, float(dims[0]))
+            else:  # the template draws boxes and a ball; anything else would need its own bounds
+                raise ValueError(f"arm visual shape of pybullet geometry type {kind} has no bounds here")
+            rotation = np.array(pybullet.getMatrixFromQuaternion(turn)).reshape(3, 3)
+            corners.append(np.asarray(centre) + (_CUBE * half) @ rotation.T)
+        return np.array(corners)
 
     def fingertip(self) -> np.ndarray:
         """World position of the fingertip ball's centre."""

@@ -37,6 +37,7 @@ HIDDEN = (0.0, 0.0, -10.0)  # below the table and beyond the far plane: out of e
 # sphere off the axis into an ellipse a few percent longer (tests/sim_backend/test_render_*).
 BALL_MARGIN_PX = 3.0
 BALL_STRETCH = 1.1
+ARM_MARGIN_PX = 2.0  # around a shape's projected box: the pixels the rasteriser shades at its edges
 # The camera, the table and the backplane are placed for the arm as built, as in a lab: a
 # calibration narrows the limits and moves the eye in the spec a world is given, and a real
 # camera does not move when one calibrates. So the framing shows at least the paper's joint
@@ -275,7 +276,9 @@ class SimWorld:
         return self.view.contains(self.project(xy, height), radius_px)
 
     def render(self) -> np.ndarray:
-        """The camera image now, BGR uint8 of the camera spec's size, every pixel rendered."""
+        """The camera image now, BGR uint8 of the camera spec's size, every pixel as a one-piece
+        render gives it: the tiles under the arm's shapes and the object are rendered, and the
+        others are the background, which is all that a render shows there."""
         return self._image(whole=True)
 
     def render_coloured(self) -> np.ndarray:
@@ -291,7 +294,8 @@ class SimWorld:
         scene = self._scene()
         if self._last is not None and self._last[0] == scene and (self._last[1] or not whole):
             return self._last[2].copy()
-        image = self.renderer.whole() if whole else self.renderer.around(self._ball_boxes())
+        boxes = self._ball_boxes() + (self._arm_boxes() if whole else [])
+        image = self.renderer.around(boxes)
         self._last = (scene, whole, image)
         return image.copy()
 
@@ -313,6 +317,15 @@ class SimWorld:
             u, v = self.project(centre, height)
             r = radius * self.view.pixels_per_metre(height + radius) * BALL_STRETCH + BALL_MARGIN_PX
             boxes.append((math.floor(u - r), math.floor(v - r), math.ceil(u + r), math.ceil(v + r)))
+        return boxes
+
+    def _arm_boxes(self) -> list[Box]:
+        """Pixel boxes that hold each of the arm's shapes (its rods, the post, the ball)."""
+        boxes = []
+        for corners in self.arm.visual_corners():
+            uv = self.view.project(corners)
+            (u0, v0), (u1, v1) = uv.min(axis=0) - ARM_MARGIN_PX, uv.max(axis=0) + ARM_MARGIN_PX
+            boxes.append((math.floor(u0), math.floor(v0), math.ceil(u1), math.ceil(v1)))
         return boxes
 
     def close(self) -> None:

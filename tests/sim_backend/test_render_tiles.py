@@ -75,6 +75,20 @@ def test_coloured_frames_are_the_whole_frame_wherever_it_is_not_grey(world: SimW
     assert differs == 0 and coloured_pixels > SCENES * 1000
 
 
+@pytest.mark.parametrize("arm", ["default", "other"])
+def test_whole_frames_are_the_one_piece_render_pixel_for_pixel(world: SimWorld, other_world: SimWorld,
+                                                               arm: str) -> None:
+    # A whole frame renders only the tiles under the arm's shapes and the object: every other
+    # tile must be what rendering it would give, the arm stretched anywhere in its limits.
+    w = world if arm == "default" else other_world
+    rendered = 0
+    for _ in random_scenes(w, 60, seed=5):
+        frame = fresh(w, True)
+        assert np.array_equal(frame, w.renderer.whole())
+        rendered += int(np.count_nonzero(np.any(frame != w.renderer.background, axis=2)))
+    assert rendered > 60 * 2000  # the arm and the object were in the frames
+
+
 def test_the_links_are_in_the_whole_frame_only(world: SimWorld) -> None:
     world.arm.reset(np.radians([70.0, 120.0]))
     whole, coloured = fresh(world, True), fresh(world, False)
