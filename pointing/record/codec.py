@@ -65,13 +65,26 @@ def blob_of(data: Mapping[str, Any] | None) -> Blob | None:
 
 
 def detections_json(detections: Detections) -> dict[str, Any]:
-    return {"hand": blob_json(detections.hand), "object": blob_json(detections.object),
-            "hand_regions": int(detections.hand_regions), "object_regions": int(detections.object_regions)}
+    """A colour not found is left out (topics: no field is null)."""
+    return without_nulls({"hand": blob_json(detections.hand), "object": blob_json(detections.object),
+                          "hand_regions": int(detections.hand_regions),
+                          "object_regions": int(detections.object_regions)})
 
 
 def detections_of(data: Mapping[str, Any]) -> Detections:
-    return Detections(blob_of(data["hand"]), blob_of(data["object"]), int(data["hand_regions"]),
+    # .get: recordings of earlier builds hold a colour not found as null, these leave it out
+    return Detections(blob_of(data.get("hand")), blob_of(data.get("object")), int(data["hand_regions"]),
                       int(data["object_regions"]))
+
+
+def without_nulls(value: Any) -> Any:
+    """`value` with every null member of its objects left out, at any depth: a field that has no
+    value yet is absent, so that every field has the one type its schema gives it."""
+    if isinstance(value, Mapping):
+        return {k: without_nulls(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [without_nulls(v) for v in value]
+    return value
 
 
 def plain(value: Any) -> Any:

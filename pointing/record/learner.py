@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from pointing.record.codec import without_nulls
 from pointing.run.experiment import Experiment
 
 
@@ -25,7 +26,7 @@ class LearnerTrace:
         state, learner = experiment.state, experiment.learner
         new = state.excitation[self._stimuli:]
         last = new[-1] if new else None
-        return {
+        return without_nulls({
             "tick": self._tick,  # the tick that ran (its calls carry this tick too)
             "stage": state.stage,
             "iteration": state.iteration,
@@ -39,4 +40,4 @@ class LearnerTrace:
             "erms": float(state.erms[-1]) if state.erms else None,
             "temperature": float(learner.policy.temperature),
             "patterns": [dataclasses.asdict(p) for p in state.memory[self._patterns:]],
-        }
+        })

@@ -22,7 +22,7 @@ import numpy as np
 
 from hal.config_schema import ConfigError, read_toml
 from pointing.record import topics
-from pointing.record.codec import plain
+from pointing.record.codec import plain, without_nulls
 from pointing.record.learner import LearnerTrace
 from pointing.record.playback import Call, Diverged, Tape, TapeArm, TapeDemonstrator, TapeEyes, TapeWorld
 from pointing.record.reading import Segment, read_session
@@ -164,11 +164,13 @@ def _world_restored(segment: Segment) -> bool:
 
 
 def _first_change(theirs: dict[str, Any], mine: dict[str, Any]) -> str | None:
-    return next((k for k in mine if k not in _STAMPS and _plain(theirs.get(k)) != _plain(mine[k])), None)
+    keys = dict.fromkeys([*mine, *theirs])  # a field either side left out counts as null
+    return next((k for k in keys if k not in _STAMPS and _plain(theirs.get(k)) != _plain(mine.get(k))), None)
 
 
 def _plain(value: Any) -> Any:
-    return json.loads(json.dumps(plain(value)))
+    # earlier builds wrote null where this one leaves the field out
+    return without_nulls(json.loads(json.dumps(plain(value))))
 
 
 def _checkpoint_difference(experiment: Experiment, loaded: ckpt.Checkpoint) -> dict[str, Any] | None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from collections import Counter
 
+import jsonschema
 import pytest
 from mcap.reader import make_reader
 
@@ -56,8 +57,10 @@ def test_a_stock_reader_reads_every_channel_with_wall_and_backend_time(recorded)
     assert len(commands) > 1000 and len(reads) > 1000
     assert any(c["limited"] and any("rate-limited" in r for r in c["reasons"]) for c in commands)
     learner = [d for t, d in decoded if t == "/learner"]
-    assert {"stage", "stimulus", "G", "S", "saturated", "neurons", "erms", "temperature", "attempts",
-            "patterns"} <= set(learner[-1])
+    assert {"stage", "stimulus", "G", "neurons", "erms", "temperature", "attempts", "patterns"} <= set(learner[-1])
+    # S and saturated only on the ticks that met a stimulus (no field is ever null)
+    assert all(("S" in d) == ("saturated" in d) for d in learner) and any("S" in d for d in learner)
+    assert not any(v is None for d in learner for v in d.values())
     assert sum(len(d["patterns"]) for d in learner) == metrics(run_dir)["pointing"]["patterns"]
     events = [d for t, d in decoded if t == "/events"]
     assert len(events) == len((run_dir / "events.jsonl").read_text().splitlines())
@@ -65,6 +68,39 @@ def test_a_stock_reader_reads_every_channel_with_wall_and_backend_time(recorded)
     assert calls["place"] > 0 and calls["watch"] > 0
     jpeg = next(m.data for t, m in messages if t == "/camera/image")
     assert b"jpeg" in jpeg and b"\xff\xd8" in jpeg
+
+
+def plain_types(schema: dict, where: str) -> list[str]:
+    """Where a schema gives a property no single JSON type: what Foxglove's reader drops a topic
+    for (a union such as ["number", "null"], an enum alone, {}, an array without typed items)."""
+    kind = schema.get("type")
+    wrong = [] if isinstance(kind, str) else [where]
+    for name, sub in schema.get("properties", {}).items():
+        wrong += plain_types(sub, f"{where}.{name}")
+    if kind == "array":
+        wrong += plain_types(schema.get("items", {}), f"{where}[]")
+    if kind == "object" and "properties" not in schema:
+        wrong.append(f"{where} (an object without properties)")
+    return wrong
+
+
+def test_every_json_message_is_valid_under_its_channels_schema_of_plain_types(recorded):
+    # jsonschema, a stock validator, against the schemas as the file itself carries them
+    _, run_dir = recorded
+    validators: dict[int, jsonschema.Draft202012Validator] = {}
+    with open(run_dir / "session.mcap", "rb") as handle:
+        checked = Counter()
+        for schema, channel, message in make_reader(handle).iter_messages():
+            if schema is None or schema.encoding != "jsonschema":
+                continue
+            if schema.id not in validators:
+                document = json.loads(schema.data)
+                jsonschema.Draft202012Validator.check_schema(document)
+                assert plain_types(document, channel.topic) == []
+                validators[schema.id] = jsonschema.Draft202012Validator(document)
+            validators[schema.id].validate(json.loads(message.data))
+            checked[channel.topic] += 1
+    assert set(checked) == EVERY_TOPIC - {"/camera/image", "/camera/annotations"}, checked
 
 
 def test_recording_changes_nothing_the_run_learns_and_can_be_switched_off(recorded):
