@@ -173,34 +173,40 @@ class Opening:
         return 1 + (0 if self._kernel is None else self._kernel.shape[0] // 2)
 
 
-def select_each(image: np.ndarray, masks: Sequence[ColourMask], opening: Opening) -> list[np.ndarray]:
+def select_each(image: np.ndarray, masks: Sequence[ColourMask], opening: Opening,
+                *, window: bool = True) -> tuple[list[np.ndarray], bool]:
     """The opened masks (uint8, 0 or 255, the frame's size) of each colour in one HSV
-    conversion of a BGR frame.
+    conversion of a BGR frame, and whether the frame was coloured over most of it.
 
-    Only the box around the pixels that any colour's saturation and value floors let through
-    (widened by the opening's reach) is looked up, masked and opened: outside it every mask
-    is 0 whatever the hue, and inside it the result is the whole frame's, pixel for pixel.
-    A sim frame's coloured pixels are the two balls; a camera's frame may be coloured
-    everywhere, and then the box is the frame."""
-    hsv, _ = to_hsv(image)
+    With `window`, only the box around the pixels that any colour's saturation and value
+    floors let through (widened by the opening's reach) is looked up, masked and opened:
+    outside it every mask is 0 whatever the hue, and inside it the result is the whole
+    frame's, pixel for pixel. A sim frame's coloured pixels are the two balls; a camera's
+    frame may be coloured almost everywhere, and then the box is the frame and its test a
+    pass that saves nothing (`window=False` skips it)."""
+    hsv, hue = to_hsv(image)
+    if not window:
+        return [opening(mask(hsv, hue)) for mask in masks], True
     floor = np.min([m.low for m in masks], axis=0)
     x, y, w, h = cv2.boundingRect(cv2.inRange(hsv, floor, masks[0].high))
-    out = [np.zeros(hsv.shape[:2], np.uint8) for _ in masks]
-    if w == 0:
-        return out
     pad = opening.reach_px
     x0, y0 = max(0, x - pad), max(0, y - pad)
     x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
-    window = np.ascontiguousarray(hsv[y0:y1, x0:x1])
-    hue = cv2.extractChannel(window, 0)
+    if w and (x1 - x0) * (y1 - y0) * 2 > hsv.shape[0] * hsv.shape[1]:
+        return [opening(mask(hsv, hue)) for mask in masks], True  # most of the frame: no window to cut
+    out = [np.zeros(hsv.shape[:2], np.uint8) for _ in masks]
+    if w == 0:
+        return out, False
+    window_hsv = np.ascontiguousarray(hsv[y0:y1, x0:x1])
+    window_hue = cv2.extractChannel(window_hsv, 0)
     for mask, selected in zip(masks, out):
-        selected[y0:y1, x0:x1] = opening(mask(window, hue))
-    return out
+        selected[y0:y1, x0:x1] = opening(mask(window_hsv, window_hue))
+    return out, False
 
 
 def select(image: np.ndarray, colour: ColourRange, kernel_px: int) -> np.ndarray:
     """The opened mask (uint8, 0 or 255) of the pixels `colour` selects in a BGR frame."""
-    return select_each(image, [ColourMask(colour)], Opening(kernel_px))[0]
+    return select_each(image, [ColourMask(colour)], Opening(kernel_px))[0][0]
 
 
 # --- regions ---------------------------------------------------------------------------------

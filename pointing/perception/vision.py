@@ -99,6 +99,9 @@ class Detections:
 # --- segmentation ----------------------------------------------------------------------------
 
 
+WINDOW_RETRY = 30
+
+
 class Segmenter:
     """Finds both colours' largest regions in one HSV conversion of the frame."""
 
@@ -107,9 +110,16 @@ class Segmenter:
         self._hand = ColourMask(params.hand)
         self._object = ColourMask(params.object)
         self._open = Opening(params.kernel_px)
+        self._unwindowed = 0  # frames left to take whole before the box test is tried again
 
     def masks(self, image: np.ndarray) -> Masks:
-        return Masks(*select_each(image, [self._hand, self._object], self._open))
+        # A camera's frames are coloured almost everywhere, so after a frame whose box was most
+        # of it the box test (a pass over the frame) is tried again only every WINDOW_RETRY-th
+        # frame. Either way the masks are the same, pixel for pixel.
+        window = self._unwindowed == 0
+        masks, wide = select_each(image, [self._hand, self._object], self._open, window=window)
+        self._unwindowed = WINDOW_RETRY - 1 if window and wide else max(0, self._unwindowed - 1)
+        return Masks(*masks)
 
     def detect(self, image: np.ndarray, with_masks: bool = False) -> Detections:
         masks = self.masks(image)

@@ -28,6 +28,7 @@ from pointing.perception.vision import (
 )
 from pointing.setup.build_vision import vision_params
 from pointing.setup.config import load
+from segmentation.colour import ColourMask, Opening, select_each
 
 W, H = 640, 480
 BGR = tuple[int, int, int]
@@ -240,10 +241,13 @@ def test_the_masks_are_the_whole_frames_masks_pixel_for_pixel(seed: int, blobs: 
     if noise:
         image = np.clip(image + rng.normal(0.0, noise, image.shape), 0, 255).astype(np.uint8)
     params = dataclasses.replace(PARAMS, kernel_px=kernel_px)
-    found = detect(image, params, with_masks=True).masks
-    assert found is not None
     hand, obj = opencv_masks(image, params)
-    assert np.array_equal(found.hand, hand) and np.array_equal(found.object, obj)
+    for window in (True, False):  # the box test, and the whole frame a camera's frames get
+        found, _ = select_each(image, [ColourMask(params.hand), ColourMask(params.object)],
+                               Opening(kernel_px), window=window)
+        assert np.array_equal(found[0], hand) and np.array_equal(found[1], obj)
+    seen = detect(image, params, with_masks=True).masks
+    assert seen is not None and np.array_equal(seen.hand, hand) and np.array_equal(seen.object, obj)
 
 
 # --- input validation ------------------------------------------------------------------------
