@@ -112,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         # evaluation runs (in processes of its own, or one test shorter than the other).
         drawing = ThreadPoolExecutor(max_workers=1, thread_name_prefix="figures")
         drawn: list[Future[list[Path]]] = []
-        runner.on_learned = lambda learned: drawn.append(drawing.submit(_draw, learned, directory.figures))
+        if config.record.figures:
+            runner.on_learned = lambda learned: drawn.append(drawing.submit(_draw, learned, directory.figures))
         try:
             outcome = runner.resume() if args.resume is not None else runner.start()
         except Stopped as stopped:
@@ -127,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     for future in drawn:
         future.result()  # a figure that failed to draw fails the command, as it always did
-    _summary(outcome.metrics, directory)
+    _summary(outcome.metrics, directory, figures=config.record.figures)
     return 0
 
 
@@ -152,7 +153,7 @@ def _with_episodes(config: Config, episodes: int) -> Config:
     return with_values(config, data, "--episodes")
 
 
-def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
+def _summary(m: dict[str, Any], directory: RunDirectory, *, figures: bool) -> None:
     table = Table(title=f"run {directory.path}  ({m['backend']}, seed {m['seed']}, {m['wall_time_s']:.0f} s)")
     table.add_column("measure")
     table.add_column("value", justify="right")
@@ -202,7 +203,8 @@ def _summary(m: dict[str, Any], directory: RunDirectory) -> None:
     for name, value, target in rows:
         table.add_row(name, str(value), target)
     out.print(table)
-    out.print(f"metrics: {directory.file(RunDirectory.METRICS)}   figures: {directory.figures}")
+    drawn = directory.figures if figures else f"not drawn ([record] figures = false; pointing plots {directory.path})"
+    out.print(f"metrics: {directory.file(RunDirectory.METRICS)}   figures: {drawn}")
 
 
 def _capture_failures(m: dict[str, Any]) -> str:

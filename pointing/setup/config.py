@@ -269,8 +269,9 @@ class EvaluationConfig(Strict):
 
 
 class RecordConfig(Strict):
-    """What `DIR/session.mcap` keeps (ours). It never changes what the run does, so it is
-    left out of the config hash: a run may be resumed with recording switched on or off."""
+    """What a run keeps beside its metrics: `DIR/session.mcap` and the figures (ours). It never
+    changes what the run does, so it is left out of the config hash: a run may be resumed with
+    recording or figures switched on or off."""
 
     enabled: bool = Field(True, description="record the session to DIR/session.mcap (a resume adds session-2.mcap, ...) (ours)")
     # 10, not 1: a kept frame must be whole (the arm's links too), and in the sim a whole
@@ -278,6 +279,9 @@ class RecordConfig(Strict):
     # frame made recording cost more than the camera; one in ten costs about what a look does.
     frame_stride: int = Field(20, ge=1, le=10000, description="keep every this many camera frames the vision used as JPEG (whole frames, the first one kept); detections are kept for all (ours)")
     jpeg_quality: int = Field(75, ge=1, le=100, description="JPEG quality of the kept frames, 1-100 (ours)")
+    # Off for many runs that nobody will look at one by one (a sweep's, a test's): drawing them
+    # is about a second a run, more than a short run's learning.
+    figures: bool = Field(True, description="draw DIR/figures/*.png once the run has learned; `pointing plots DIR` draws them at any time (ours)")
 
 
 class Config(Strict):

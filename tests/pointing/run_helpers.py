@@ -67,7 +67,9 @@ def comparable(m: dict) -> dict:
 # unsaturated, as a stage that never saturates is), two episodes, a small evaluation. For
 # emulated lines, where a stimulus costs about twenty of the sim's (every control step
 # crosses the protocol code), and for tests of what runs runs (sweeps), not of what they learn.
-def quick_run(episodes: int = 2) -> str:
+# No figures unless asked: drawing them is about a second a run, a third of a quick run, and
+# the runs that test them (test_run_end_to_end, the sweep's) ask for them.
+def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "") -> str:
     return f"""\
 [learner]
 episodes = {episodes}
@@ -75,16 +77,20 @@ max_stimuli_per_stage = 100
 [evaluation]
 reach_targets = 3
 point_targets = 3
-"""
+[record]
+figures = {str(figures).lower()}
+{record}"""
 
 
 QUICK_RUN = quick_run()
 STAGES = {"a_babbling", "b_reach_in_range", "c_attempt", "d_random", "e_interaction"}
 
 
-def quick_config(directory: Path, extra: str = "", episodes: int = 2) -> Path:
+def quick_config(directory: Path, extra: str = "", episodes: int = 2, *, figures: bool = False,
+                 record: str = "") -> Path:
+    """The quick run's config; `record` holds more keys of its [record] table, `extra` more tables."""
     path = directory / "quick.toml"
-    path.write_text(quick_run(episodes) + extra)
+    path.write_text(quick_run(episodes, figures=figures, record=record) + extra)
     return path
 
 

@@ -106,7 +106,7 @@ def test_every_json_message_is_valid_under_its_channels_schema_of_plain_types(re
 def test_recording_changes_nothing_the_run_learns_and_can_be_switched_off(recorded):
     root, run_dir = recorded
     off = root / "off"
-    config = quick_config(root, "[record]\nenabled = false\n")
+    config = quick_config(root, record="enabled = false\n")
     done = pointing("run", "--config", str(config), "--out", str(off), "--seed", "3")
     assert done.returncode == 0, done.stderr
     assert not list(off.glob("session*.mcap"))

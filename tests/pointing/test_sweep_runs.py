@@ -37,7 +37,7 @@ def swept(tmp_path_factory):
     root = tmp_path_factory.mktemp("sweep")
     # ten episodes: a run killed once its log shows stage (b) still has learning ahead of it
     # (six were about a second on this machine once the sim got faster; the kill must come first)
-    config = quick_config(root, episodes=10)
+    config = quick_config(root, episodes=10, figures=True)  # a sweep's runs are ordinary runs, figures too
     drill = root / "drill.toml"
     drill.write_text(QUICK_RUN + DRILL)
     done = _sweep("--seeds", "0-1", "--config", str(config), "--config", str(drill), "--jobs", "2",
