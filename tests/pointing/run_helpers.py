@@ -26,9 +26,10 @@ def checkpoint_meta(arrays: dict[str, Any]) -> dict[str, Any]:
     return json.loads(meta.tobytes() if meta.dtype.kind == "u" else str(meta))
 
 
-def short_config(directory: Path, extra: str = "") -> Path:
+def short_config(directory: Path, extra: str = "", *, figures: bool = False) -> Path:
+    """The short run's config; its figures only when asked (see quick_run), `extra` more tables."""
     path = directory / "short.toml"
-    path.write_text(SHORT_RUN + extra)
+    path.write_text(SHORT_RUN + f"[record]\nfigures = {str(figures).lower()}\n" + extra)
     return path
 
 

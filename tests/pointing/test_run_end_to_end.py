@@ -20,7 +20,7 @@ METRICS_KEYS = {
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("e2e")
-    config = short_config(root)
+    config = short_config(root, figures=True)
     run_dir = root / "run"
     done = pointing("run", "--config", str(config), "--out", str(run_dir), "--seed", "3")
     assert done.returncode == 0, done.stderr
@@ -95,9 +95,10 @@ def test_the_run_directory_holds_config_events_checkpoint_and_figures(finished_r
 
 
 def test_same_seed_same_metrics(finished_run, tmp_path):
-    run_dir, config, _ = finished_run
+    run_dir, _, _ = finished_run
     again = tmp_path / "again"
-    done = pointing("run", "--config", str(config), "--out", str(again), "--seed", "3")
+    # the same config but for its figures, which are outside the config hash and the metrics
+    done = pointing("run", "--config", str(short_config(tmp_path)), "--out", str(again), "--seed", "3")
     assert done.returncode == 0, done.stderr
     assert comparable(metrics(again)) == comparable(metrics(run_dir))
 
