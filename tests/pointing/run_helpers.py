@@ -10,14 +10,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-SHORT_RUN = """\
+
+def short_run(episodes: int = 2) -> str:
+    return f"""\
 [learner]
-episodes = 2
+episodes = {episodes}
 checkpoint_every = 40
 [evaluation]
 reach_targets = 8
 point_targets = 8
 """
+
+
+SHORT_RUN = short_run()
 
 
 def checkpoint_meta(arrays: dict[str, Any]) -> dict[str, Any]:
@@ -26,10 +31,10 @@ def checkpoint_meta(arrays: dict[str, Any]) -> dict[str, Any]:
     return json.loads(meta.tobytes() if meta.dtype.kind == "u" else str(meta))
 
 
-def short_config(directory: Path, extra: str = "", *, figures: bool = False) -> Path:
+def short_config(directory: Path, extra: str = "", *, figures: bool = False, episodes: int = 2) -> Path:
     """The short run's config; its figures only when asked (see quick_run), `extra` more tables."""
     path = directory / "short.toml"
-    path.write_text(SHORT_RUN + f"[record]\nfigures = {str(figures).lower()}\n" + extra)
+    path.write_text(short_run(episodes) + f"[record]\nfigures = {str(figures).lower()}\n" + extra)
     return path
 
 

@@ -35,7 +35,8 @@ def _port_of(proc, limit: float = 120.0) -> int:
 
 
 def test_a_websocket_client_receives_joint_and_image_messages_while_the_run_goes_on(tmp_path):
-    proc = start("run", "--config", str(quick_config(tmp_path)), "--out", str(tmp_path / "run"),
+    # twenty episodes: the run must outlast the subscription (it is killed once both arrived)
+    proc = start("run", "--config", str(quick_config(tmp_path, episodes=20)), "--out", str(tmp_path / "run"),
                  "--live", "--live-port", "0")
     try:
         port = _port_of(proc)

@@ -34,7 +34,7 @@ def test_a_short_emulated_run_finishes_and_its_replay_is_identical(backend, tmp_
 
 
 def test_a_run_killed_mid_run_and_resumed_leaves_a_readable_recording_of_the_whole_session(tmp_path):
-    config = quick_config(tmp_path)
+    config = quick_config(tmp_path, episodes=6)  # still learning when the kill follows the log's stage (c)
     run_dir = tmp_path / "run"
     proc = start("run", "--config", str(config), "--out", str(run_dir), "--seed", "5")
     try:

@@ -14,7 +14,9 @@ pytestmark = pytest.mark.slow
 
 
 def test_killed_and_resumed_run_ends_like_the_uninterrupted_one(tmp_path):
-    config = short_config(tmp_path)
+    # Six episodes: the kill comes 0.3 s after the log shows stage (c), and two episodes and
+    # the evaluation took only 0.6 s from there on this machine.
+    config = short_config(tmp_path, episodes=6)
     straight = tmp_path / "straight"
     assert pointing("run", "--config", str(config), "--out", str(straight)).returncode == 0
 
