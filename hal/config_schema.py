@@ -113,12 +113,13 @@ def interval(value: tuple[float, float], low: float, high: float, unit: str) -> 
     return value
 
 
-def bus_ids(value: tuple[int, ...], low: int, high: int, what: str) -> tuple[int, ...]:
-    """A validator body for the ids of the devices on one bus: each in [low, high], no two alike."""
+def bus_ids(value: tuple[int, ...], low: int, high: int, what: str, note: str = "") -> tuple[int, ...]:
+    """A validator body for the ids of the devices on one bus: each in [low, high] (`note`
+    says why, if it must), no two alike."""
     if any(not low <= i <= high for i in value):
-        raise ValueError(f"{what} must be in {low}..{high}, got {list(value)}")
+        raise ValueError(f"{what} must be in {low}..{high}{note}, got {list(value)}")
     if len(set(value)) != len(value):
-        raise ValueError(f"{what.split(' (')[0]} must be distinct, got {list(value)}")
+        raise ValueError(f"{what} must be distinct, got {list(value)}")
     return value
 
 

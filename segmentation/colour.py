@@ -165,7 +165,6 @@ class Opening:
             return mask
         return cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._kernel)
 
-
     @property
     def reach_px(self) -> int:
         """How far from a selected pixel the opening can change a pixel, plus one: a window of
@@ -184,24 +183,31 @@ def select_each(image: np.ndarray, masks: Sequence[ColourMask], opening: Opening
     frame's, pixel for pixel. A sim frame's coloured pixels are the two balls; a camera's
     frame may be coloured almost everywhere, and then the box is the frame and its test a
     pass that saves nothing (`window=False` skips it)."""
-    hsv, hue = to_hsv(image)
-    if not window:
+    hsv = to_hsv(image)[0]
+    height, width = hsv.shape[:2]
+    box = _floor_box(hsv, masks, opening.reach_px) if window else (0, 0, width, height)
+    if box is not None and (box[2] - box[0]) * (box[3] - box[1]) * 2 > width * height:
+        hue = cv2.extractChannel(hsv, 0)  # most of the frame: no window to cut
         return [opening(mask(hsv, hue)) for mask in masks], True
-    floor = np.min([m.low for m in masks], axis=0)
-    x, y, w, h = cv2.boundingRect(cv2.inRange(hsv, floor, masks[0].high))
-    pad = opening.reach_px
-    x0, y0 = max(0, x - pad), max(0, y - pad)
-    x1, y1 = min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
-    if w and (x1 - x0) * (y1 - y0) * 2 > hsv.shape[0] * hsv.shape[1]:
-        return [opening(mask(hsv, hue)) for mask in masks], True  # most of the frame: no window to cut
-    out = [np.zeros(hsv.shape[:2], np.uint8) for _ in masks]
-    if w == 0:
+    out = [np.zeros((height, width), np.uint8) for _ in masks]
+    if box is None:
         return out, False
+    x0, y0, x1, y1 = box
     window_hsv = np.ascontiguousarray(hsv[y0:y1, x0:x1])
     window_hue = cv2.extractChannel(window_hsv, 0)
     for mask, selected in zip(masks, out):
         selected[y0:y1, x0:x1] = opening(mask(window_hsv, window_hue))
     return out, False
+
+
+def _floor_box(hsv: np.ndarray, masks: Sequence[ColourMask], pad: int) -> tuple[int, int, int, int] | None:
+    """Columns x0..x1 and rows y0..y1 (ends excluded) around every pixel that passes some
+    colour's saturation and value floors, widened by `pad` and cut to the frame; None: no pixel."""
+    floor = np.min([m.low for m in masks], axis=0)
+    x, y, w, h = cv2.boundingRect(cv2.inRange(hsv, floor, masks[0].high))
+    if w == 0:
+        return None
+    return max(0, x - pad), max(0, y - pad), min(hsv.shape[1], x + w + pad), min(hsv.shape[0], y + h + pad)
 
 
 def select(image: np.ndarray, colour: ColourRange, kernel_px: int) -> np.ndarray:

@@ -81,11 +81,11 @@ FAULT_KINDS = {
     "overload": (EMCY_OVERLOAD, ERR_CURRENT),
     "following_error": (EMCY_FOLLOWING_ERROR, ERR_PROFILE),
 }
-_MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}
+_MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}  # mapping parameter -> its communication one
 # What the firmware answers from its state, not from what was stored: object -> attribute.
 _LIVE = {0x6041: "statusword", 0x6064: "position_actual", 0x6061: "mode", 0x603F: "error_code",
          0x1001: "error_register"}
-_SERIAL_NUMBER = (0x1018, 4)  # mapping parameter -> its communication one
+_SERIAL_NUMBER = (0x1018, 4)  # the identity object's serial number, answered from the drive's own
 # What the drive does where its dictionary has no such object: no limits, the profile of a
 # drive that never had it set, CiA 402's default quick stop option code (2: decelerate, then
 # SWITCH ON DISABLED), no heartbeat, no guarding, no event timer.

@@ -101,7 +101,7 @@ class DriveOptions(Strict):
     @field_validator("node_ids")
     @classmethod
     def _ids(cls, v: tuple[int, ...]) -> tuple[int, ...]:
-        return bus_ids(v, 1, 126, "node ids (127 is the host)")
+        return bus_ids(v, 1, 126, "node ids", " (127 is the host)")
 
     @field_validator("counts_per_rev")
     @classmethod
