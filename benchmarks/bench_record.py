@@ -17,21 +17,20 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from bench_result import Result, Row, add_json_option, write
 
 from pointing.run.directory import RunDirectory
 from pointing.run.runner import Runner
-from pointing.setup.config import Config, load, with_values
+from pointing.setup.config import Config, derive, load
 
 
 def _config(episodes: int | None, seed: int, record: bool) -> Config:
-    config = load(None, {"seed": seed})
-    data = config.model_dump()
+    changes: dict[str, Any] = {"record": {"enabled": record}}
     if episodes is not None:
-        data["learner"]["episodes"] = episodes
-    data["record"]["enabled"] = record
-    return with_values(config, data, "bench_record")
+        changes["learner"] = {"episodes": episodes}
+    return derive(load(None, {"seed": seed}), changes, "bench_record")
 
 
 def _once(config: Config) -> tuple[float, float, int]:

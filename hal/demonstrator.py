@@ -12,11 +12,41 @@ same placement made again with `place_again`.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import Any, Literal, Protocol
 
+import numpy as np
+
+from hal.errors import HalError
 from hal.types import JointState
+
+
+class InputClosed(HalError, EOFError):
+    """The person's terminal closed while the run waited for them: a device of the session is
+    gone, so the run stops as at any device fault (checkpointed, resumable)."""
+
+
+_waiting: list[bool] = [False]  # one person, one main thread: signals are handled there too
+
+
+@contextmanager
+def waiting_for_person() -> Iterator[None]:
+    """Marks a wait on the person's input. A run notes SIGINT and SIGTERM and stops at the next
+    tick boundary, but a person who presses Ctrl-C at a prompt is not going to press Enter
+    first: during such a wait the run's signal handler interrupts the wait instead."""
+    _waiting[0] = True
+    try:
+        yield
+    finally:
+        _waiting[0] = False
+
+
+def person_waiting() -> bool:
+    """Whether the process is blocked on the person's input (see `waiting_for_person`)."""
+    return _waiting[0]
 
 
 class Placement(str, Enum):
@@ -25,6 +55,52 @@ class Placement(str, Enum):
     NONE = "none"  # take the object away (babbling)
     IN_REACH = "in_reach"
     OUT_OF_REACH = "out_of_reach"  # beyond reach, where a pointing pose exists
+
+
+@dataclass(frozen=True)
+class PersonSpec:
+    """How the person at the keyboard watches the attempts (config `[demonstrator]`).
+
+    `watch = "ask"`: after each attempt the arm holds still and the terminal asks whether it
+    points (Enter: no; p: yes), so an answer always belongs to the pose it was given for.
+    `"hold"`: the arm holds each attempt `hold_s` seconds of wall time and a press of Enter in
+    that time says it points, as a person watching the arm move would react."""
+
+    watch: Literal["ask", "hold"] = "ask"
+    hold_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class Spot:
+    """A fresh target the evaluation asks for, in table metres (x along the backplane from the
+    shoulder, y out into the workspace), and what it is for."""
+
+    xy: tuple[float, float]
+    test: Literal["reach", "point"]
+    index: int  # 1-based, of `count`
+    count: int
+
+
+class Stagehand(Protocol):
+    """The hands of a simulated person: what the simulator does on the table once the person at
+    the keyboard of a rehearsal confirms they would have done it (the lab's person uses their own)."""
+
+    def place(self, placement: Placement) -> None:
+        """Put the object as a placement of this kind asks."""
+        ...
+
+    def hand_over(self, joints: np.ndarray) -> None:
+        """Move the object beside the hand of the arm standing at `joints` (rad)."""
+        ...
+
+    def place_at(self, xy: np.ndarray) -> None:
+        """Put the object at table point `xy` (m)."""
+        ...
+
+    def place_again(self, placement: Placement, *, handed_over: bool, note: Mapping[str, Any] | None,
+                    seen_px: Sequence[float] | None = None) -> None:
+        """Make a placement in force when a run stopped once more (see `Demonstrator.place_again`)."""
+        ...
 
 
 class Demonstrator(ABC):
@@ -51,3 +127,19 @@ class Demonstrator(ABC):
         saw the object, if it remembers. Returns once the object is back. By default the
         placement is simply asked for again."""
         self.place(placement)
+
+    def place_at(self, spot: Spot) -> None:
+        """Put the object at `spot` (the camera evaluation's fresh targets). Returns once it is
+        there. Raises NotImplementedError where the demonstrator cannot."""
+        raise NotImplementedError(f"{type(self).__name__} cannot place the object at a given spot")
+
+    def unseen(self, problem: str) -> bool:
+        """The robot looked for the object just placed and did not find it (`problem` says why).
+        True: it was put right, look again; False (the default): the robot cannot go on, and the
+        look's `VisionLost` stands."""
+        return False
+
+    def observe(self, event: Mapping[str, Any]) -> None:
+        """What just happened in the run, an entry of its event log (`kind`, `stage`, `tick`, and
+        the kind's fields): a person's terminal tells the person; others need not listen."""
+        return None

@@ -54,6 +54,39 @@ def reachable(spec: ArmSpec, point: np.ndarray) -> bool:
     return inverse(spec, point) is not None
 
 
+def area_uniform_joints(spec: ArmSpec, rng: np.random.Generator, margin: float) -> np.ndarray | None:
+    """One draw of joints (rad) `margin` inside the limits whose fingertips fall uniformly over
+    the reachable area: joints drawn uniformly and kept in proportion to |det J| = L1 L2 sin J2
+    (J2 in [0, pi]). None when the draw is rejected; call again."""
+    j1, j2 = spec.limits
+    low, high = j2.lower + margin, j2.upper - margin
+    peak = 1.0 if low <= math.pi / 2 <= high else max(math.sin(low), math.sin(high))
+    q = rng.uniform([j1.lower + margin, low], [j1.upper - margin, high])
+    if rng.uniform(0.0, peak) > math.sin(q[1]):
+        return None
+    return q
+
+
+def straight_pose(spec: ArmSpec, j1: float) -> np.ndarray:
+    """The straightest pose the limits allow at shoulder angle `j1` (rad): the one pointing poses use (Pose 2)."""
+    return np.array([j1, spec.limits[1].upper])
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from point `p` to the segment from `a` to `b` (same units)."""
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def clearance(spec: ArmSpec, joints: np.ndarray, point: np.ndarray) -> tuple[float, float]:
+    """How far table point `point` lies from the fingertip and from the links of the arm at
+    `joints` (m): seen from above, the arm hides what is closer."""
+    knee, hand = elbow(spec, joints), forward(spec, joints)
+    links = min(segment_distance(point, np.zeros(2), knee), segment_distance(point, knee, hand))
+    return float(np.linalg.norm(point - hand)), links
+
+
 @dataclass(frozen=True)
 class PointingCriterion:
     """The paper's Pose 2, judged in the table plane (docs/ARCHITECTURE.md, "How we read the paper").
@@ -107,3 +140,10 @@ class PointingCriterion:
         j1 = math.atan2(hand[1], hand[0]) - offset
         q = np.array([j1, q2])
         return q if self.spec.limits[0].contains(j1) else None
+
+
+def beyond_hand(criterion: PointingCriterion, pose: np.ndarray, distance: float) -> np.ndarray:
+    """The table point `distance` metres past the hand of `pose` on the line from the eye."""
+    hand = forward(criterion.spec, pose)
+    direction = hand - criterion.eye
+    return hand + distance * direction / np.linalg.norm(direction)

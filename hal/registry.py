@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # the table is read by `--help`; the interfaces come with a b
 
     from hal.arm import ArmInterface
     from hal.camera import Camera
-    from hal.demonstrator import Demonstrator
+    from hal.demonstrator import Demonstrator, PersonSpec
     from hal.geometry import PointingCriterion
     from hal.spec import ArmSpec, CameraSpec, SafetySpec
     from hal.truth import GroundTruth, Hands, Resumable
@@ -40,6 +40,9 @@ class RobotSpec:
     pointing: PointingCriterion
     rest_pose: tuple[float, float]
     seed: int = 0
+    # The person at the keyboard and how they watch; None: the backend's own demonstrator
+    # (scripted where the world is simulated). A simulated world with a person is a rehearsal.
+    person: PersonSpec | None = None
 
 
 @dataclass

@@ -5,12 +5,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from hal.demonstrator import Demonstrator
+from hal.lab.keyboard_demonstrator import KeyboardDemonstrator
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 from sim_backend.arm import SimArm
 from sim_backend.camera import SimCamera
 from sim_backend.clock import SimClock
-from sim_backend.demonstrator import ScriptedDemonstrator
+from sim_backend.demonstrator import ScriptedDemonstrator, SimStagehand
 from sim_backend.hands import SimHands
 from sim_backend.options import Options
 from sim_backend.resume import SimResumable
@@ -32,14 +34,18 @@ def assemble(
     moved_by_hand: Callable[[], None] | None = None,
 ) -> Robot:
     """The robot around a world and an arm that lives in it: the sim camera, the scripted
-    demonstrator, the world as ground truth, and snapshots. Shared by every sim-world backend."""
-    demonstrator = ScriptedDemonstrator(spec, world, options)
+    demonstrator (or, in a rehearsal, the person at the keyboard with the scripted one's hands),
+    the world as ground truth, and snapshots. Shared by every sim-world backend."""
+    scripted = ScriptedDemonstrator(spec, world, options)
+    demonstrator: Demonstrator = scripted
+    if spec.person is not None:
+        demonstrator = KeyboardDemonstrator(spec=spec.person, stagehand=SimStagehand(scripted))
     return Robot(
         arm=arm,
         camera=SimCamera(world, clock),
         demonstrator=demonstrator,
         truth=world,
-        resumable=resumable(world, demonstrator),
+        resumable=resumable(world, scripted),
         hands=SimHands(world, moved_by_hand),
         extras={"close": close or world.close, "world": world, **(extras or {})},
     )

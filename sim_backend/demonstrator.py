@@ -9,12 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from hal.demonstrator import Demonstrator, Placement
-from hal.geometry import elbow, forward, reachable
+from hal.demonstrator import Demonstrator, Placement, Spot
+from hal.geometry import area_uniform_joints, beyond_hand, clearance, forward, reachable, straight_pose
 from hal.registry import RobotSpec
 from hal.types import JointState
 from sim_backend.options import Options
-from sim_backend.targets import beyond_hand, straight_pose
 from sim_backend.world import SimWorld
 
 # Its own stream of the run's seed, so the learner seeded with the same number does not
@@ -79,10 +78,12 @@ class ScriptedDemonstrator(Demonstrator):
             return False
         # A person hands the object over: beside the hand, within reach and in plain view,
         # so the robot must find it again by vision and capture it.
-        self.last_push = self.handover_point(state.positions)
-        self.world.place_object(self.last_push)
-        self.pushes += 1
+        SimStagehand(self).hand_over(state.positions)
         return True
+
+    def place_at(self, spot: Spot) -> None:
+        """The object exactly at the spot asked (the camera evaluation's fresh targets)."""
+        self.world.place_object(np.asarray(spot.xy, dtype=float))
 
     def note(self) -> dict[str, Any]:
         """Where the object is now (table metres; None: off the table), and the target and
@@ -154,14 +155,10 @@ class ScriptedDemonstrator(Demonstrator):
         arm = self.spec.arm
         j1, j2 = arm.limits
         m = min(self.reach_margin, j1.span / 4, j2.span / 4)
-        # Uniform joints, accepted in proportion to |det J| = L1 L2 sin J2 (J2 in [0, pi]):
-        # uniform in area.
-        low, high = j2.lower + m, j2.upper - m
-        peak = 1.0 if low <= math.pi / 2 <= high else max(math.sin(low), math.sin(high))
         rest_hand = self.world.rest_hand_xy()
         for _ in range(self.max_tries):
-            q = self.rng.uniform([j1.lower + m, low], [j1.upper - m, high])
-            if self.rng.uniform(0.0, peak) > math.sin(q[1]):
+            q = area_uniform_joints(arm, self.rng, m)
+            if q is None:
                 continue
             xy = forward(arm, q)
             if (np.linalg.norm(xy - rest_hand) >= 2 * self.options.object_radius_m
@@ -191,23 +188,36 @@ class ScriptedDemonstrator(Demonstrator):
 
     def _clear_of_arm(self, xy: np.ndarray, joints: np.ndarray) -> bool:
         """A person does not put the object under the arm: seen from above it would be hidden."""
-        shoulder = np.zeros(2)
-        knee, hand = elbow(self.spec.arm, joints), forward(self.spec.arm, joints)
-        if np.linalg.norm(xy - hand) < self.options.fingertip_radius_m + self.options.object_radius_m + self.clearance:
-            return False
-        return all(
-            _segment_distance(xy, a, b) >= self.options.object_radius_m + self.clearance
-            for a, b in ((shoulder, knee), (knee, hand))
-        )
+        to_hand, to_links = clearance(self.spec.arm, joints, xy)
+        o = self.options
+        return (to_hand >= o.fingertip_radius_m + o.object_radius_m + self.clearance
+                and to_links >= o.object_radius_m + self.clearance)
 
     def _in_view(self, xy: np.ndarray) -> bool:
         return self.world.in_view(xy, self.world.object_height, self.options.object_radius_m)
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * ab)))
+class SimStagehand:
+    """The scripted demonstrator's hands, lent to the person at the keyboard of a rehearsal:
+    what they confirm, the simulator does, drawn from the scripted one's seeded generator."""
+
+    def __init__(self, scripted: ScriptedDemonstrator) -> None:
+        self.scripted = scripted
+
+    def place(self, placement: Placement) -> None:
+        self.scripted.place(placement)
+
+    def hand_over(self, joints: np.ndarray) -> None:
+        self.scripted.last_push = self.scripted.handover_point(np.asarray(joints, dtype=float))
+        self.scripted.world.place_object(self.scripted.last_push)
+        self.scripted.pushes += 1
+
+    def place_at(self, xy: np.ndarray) -> None:
+        self.scripted.world.place_object(np.asarray(xy, dtype=float))
+
+    def place_again(self, placement: Placement, *, handed_over: bool, note: Mapping[str, Any] | None,
+                    seen_px: Sequence[float] | None = None) -> None:
+        self.scripted.place_again(placement, handed_over=handed_over, note=note, seen_px=seen_px)
 
 
 def _listed(value: np.ndarray | None) -> list[float] | None:

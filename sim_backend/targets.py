@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hal.geometry import PointingCriterion, forward
+from hal.geometry import PointingCriterion, beyond_hand, forward, straight_pose
+
+__all__ = ["beyond_hand", "joint_grid", "out_of_reach_points", "reachable_points", "straight_pose"]
 from hal.spec import ArmSpec
 
 
@@ -22,18 +24,6 @@ def joint_grid(arm: ArmSpec, n: int = 91, shrink: float = 0.0) -> np.ndarray:
 def reachable_points(arm: ArmSpec, n: int = 91) -> np.ndarray:
     """Fingertip positions over a joint grid; its extremes are the reachable set's extent."""
     return forward(arm, joint_grid(arm, n))
-
-
-def straight_pose(arm: ArmSpec, j1: float) -> np.ndarray:
-    """The straightest pose the limits allow, the one pointing poses use (Pose 2)."""
-    return np.array([j1, arm.limits[1].upper])
-
-
-def beyond_hand(criterion: PointingCriterion, pose: np.ndarray, distance: float) -> np.ndarray:
-    """The table point `distance` metres past the hand of `pose` on the line from the eye."""
-    hand = forward(criterion.spec, pose)
-    direction = hand - criterion.eye
-    return hand + distance * direction / np.linalg.norm(direction)
 
 
 def out_of_reach_points(

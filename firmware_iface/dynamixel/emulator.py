@@ -207,17 +207,20 @@ class DynamixelChainEmulator:
                 return
             yield from self.handle(packet)
 
+    def line_quiet(self) -> None:
+        """The line went quiet: a frame received only in part is dropped, like a servo's
+        reception timeout, so noise that looked like the start of a long frame cannot swallow
+        the next instructions while it waits for the rest."""
+        if self._decoder.pending:
+            self._decoder.clear()
+            self.dropped_frames += 1
+
     # --- serving the pseudo-terminal ---------------------------------------------------------
 
     def _serve_once(self, wait_s: float) -> None:
         ready, _, _ = select.select([self._master], [], [], wait_s)
         if not ready:
-            if self._decoder.pending:
-                # The line went quiet inside a frame: like a servo's reception timeout, the
-                # part received is dropped, so noise that looked like the start of a long frame
-                # cannot swallow the next instructions while it waits for the rest.
-                self._decoder.clear()
-                self.dropped_frames += 1
+            self.line_quiet()
             return
         try:
             data = os.read(self._master, 4096)

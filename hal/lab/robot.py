@@ -17,4 +17,4 @@ def lab_robot(spec: RobotSpec, arm: SafeArm,
     except BaseException:
         arm.close()
         raise
-    return Robot(arm=arm, camera=opened, demonstrator=KeyboardDemonstrator())
+    return Robot(arm=arm, camera=opened, demonstrator=KeyboardDemonstrator(spec=spec.person))

@@ -140,6 +140,10 @@ def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argp
     p.add_argument("--live", action="store_true",
                    help="stream the session to Foxglove on ws://127.0.0.1:PORT while it runs")
     p.add_argument("--live-port", type=_port, default=8765, metavar="N", help="the live stream's port")
+    p.add_argument("--demonstrator", choices=["person", "scripted"],
+                   help="who places the object and reacts to pointing (default: scripted on simulated "
+                        "backends, the person at the keyboard on the lab's); a person on a simulated "
+                        "backend rehearses the lab's session")
 
     p = sub.add_parser("replay", help="re-run the learner from a run's recording alone and check it learns the same")
     p.add_argument("run_dir", type=Path, metavar="DIR")
@@ -152,9 +156,13 @@ def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argp
     p.add_argument("--seed", type=int_of(_schema("EvaluationConfig"), "seed"),
                    help="the evaluation's own seed (default: the run config's evaluation.seed, 1000)")
     p.add_argument("--reach-targets", type=int_of(_schema("EvaluationConfig"), "reach_targets"),
-                   help="fresh reachable targets (default: the run config's, 200)")
+                   help="fresh reachable targets (default: the run config's, 200 by truth, 10 by camera)")
     p.add_argument("--point-targets", type=int_of(_schema("EvaluationConfig"), "point_targets"),
-                   help="fresh out-of-reach targets (default: the run config's, 200)")
+                   help="fresh out-of-reach targets (default: the run config's, 200 by truth, 10 by camera)")
+    p.add_argument("--method", choices=["truth", "camera"],
+                   help="truth: the simulator places and knows the targets; camera: the demonstrator places "
+                        "each at a spot the terminal names and the camera measures (default: the run "
+                        "config's evaluation.method)")
     p.add_argument("--json", action="store_true", help="print the evaluation as one JSON object")
 
     p = sub.add_parser("plots", help="redraw the figures of a run")

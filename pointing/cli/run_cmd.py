@@ -22,8 +22,8 @@ from pointing.run.directory import RunDirectory
 from pointing.run.evaluation import Evaluation, evaluate
 from pointing.run.experiment import Experiment, Learner
 from pointing.run.runner import Runner, Stopped, default_out
-from pointing.setup.calibrated import apply, load_use
-from pointing.setup.config import Config, config_hash, load, with_values
+from pointing.setup.calibrated import CalibrationUse, apply, load_use
+from pointing.setup.config import Config, config_hash, derive, has_person, load
 
 # Progress and notes go to stderr; the summary, what a script may want to keep, to stdout.
 console = Console(stderr=True)
@@ -31,7 +31,8 @@ out = Console()
 log = logging.getLogger("pointing.run")
 
 
-def _progress() -> Progress:
+def _progress(person: bool) -> Progress:
+    """The bar on stderr; none where the terminal is the person's (their prompts say where the run is)."""
     return Progress(
         TextColumn("[bold]{task.fields[stage]:<16}"),
         BarColumn(),
@@ -40,15 +41,15 @@ def _progress() -> Progress:
                    "G {task.fields[G]:.3f}"),
         TimeElapsedColumn(),
         console=console,
-        disable=not console.is_terminal,
+        disable=person or not console.is_terminal,
     )
 
 
 def _evaluator(progress: Progress, evaluation: Evaluation) -> Any:
     def run(config: Config, learner: Learner) -> dict[str, Any]:
-        e = config.evaluation
-        log.info("evaluating on %d fresh reachable and %d out-of-reach targets", e.reach_targets, e.point_targets)
-        task = progress.add_task("evaluate", total=e.reach_targets + e.point_targets, stage="evaluation",
+        reach, point = evaluation.reach_targets, evaluation.point_targets
+        log.info("evaluating on %d fresh reachable and %d out-of-reach targets (%s)", reach, point, evaluation.method)
+        task = progress.add_task("evaluate", total=reach + point, stage="evaluation",
                                  iteration="-", neurons=learner.sensorimotor.n_units, G=0.0)
         return evaluation.run(learner.sensorimotor, on_target=lambda: progress.advance(task))
     return run
@@ -64,20 +65,17 @@ def run(args: argparse.Namespace) -> int:
         if args.calibration is not None and (use is None or load_use(args.calibration, True).sha256 != use.sha256):
             raise ConfigError(str(args.calibration), "--calibration",
                               "is not the calibration this run started with; resume without it")
-        if args.config is not None or any(v is not None for v in overrides.values()) or args.episodes:
+        if args.config is not None or any(v is not None for v in overrides.values()) or _flagged(args):
             asked = (load(args.config, overrides) if args.config is not None
                      else load(directory.file(RunDirectory.CONFIG), overrides, recorded=True))
-            if args.episodes:
-                asked = _with_episodes(asked, args.episodes)
+            asked = _with_flags(asked, args)
             if args.config is not None and use is not None:
                 asked = apply(asked, use.calibration, str(use.source))
             if config_hash(asked) != config_hash(config):
                 raise ConfigError(str(args.resume), "--resume",
                                   "the options given differ from the run's own config.toml; resume without them")
     else:
-        config = load(args.config, overrides)
-        if args.episodes:
-            config = _with_episodes(config, args.episodes)
+        config = _with_flags(load(args.config, overrides), args)
         use = None
         if args.calibration is not None:
             use = load_use(args.calibration, args.accept_calibration)
@@ -85,9 +83,8 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             RunDirectory.check_new(args.out)
         directory = RunDirectory(args.out or default_out(config))
-    e = config.evaluation
-    with _progress() as progress, Evaluation(config, seed=e.seed, reach_targets=e.reach_targets,
-                                             point_targets=e.point_targets) as evaluation:
+    with _progress(has_person(config)) as progress, Evaluation(
+            config, seed=config.evaluation.seed, workspace=workspace_fit(use)) as evaluation:
         task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0,
                                  neurons=0, G=1.0)
 
@@ -147,10 +144,32 @@ def _announce(recorder: Any) -> None:
               "Foxglove WebSocket)", file=sys.stderr, flush=True)
 
 
-def _with_episodes(config: Config, episodes: int) -> Config:
-    data = config.model_dump()
-    data["learner"]["episodes"] = episodes
-    return with_values(config, data, "--episodes")
+def _flagged(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The config changes `run`'s own flags ask for, by table (the config's names)."""
+    changes: dict[str, dict[str, Any]] = {}
+    if args.episodes:
+        changes["learner"] = {"episodes": args.episodes}
+    if args.demonstrator:
+        changes["demonstrator"] = {"kind": args.demonstrator}
+    return changes
+
+
+def _with_flags(config: Config, args: argparse.Namespace) -> Config:
+    """`config` with `run`'s flags laid over it; a refusal names the flags."""
+    changes = _flagged(args)
+    if not changes:
+        return config
+    flags = ", ".join(f for f, table in (("--episodes", "learner"), ("--demonstrator", "demonstrator"))
+                      if table in changes)
+    return derive(config, changes, flags)
+
+
+def workspace_fit(use: CalibrationUse | None) -> tuple[tuple[float, float, float], ...] | None:
+    """The calibration's workspace fit (arm plane -> image), which the camera evaluation reads
+    the object's position through; None without a calibration or a workspace step."""
+    if use is None or use.calibration.workspace is None:
+        return None
+    return use.calibration.workspace.plane_to_image
 
 
 def _summary(m: dict[str, Any], directory: RunDirectory, *, figures: bool) -> None:
@@ -233,12 +252,14 @@ def evaluate_cmd(args: argparse.Namespace) -> int:
         raise ConfigError(str(directory.checkpoint), "", f"checkpoint refused: {exc}") from None
     if not loaded.meta.get("state", {}).get("finished"):
         console.print(f"{directory.path}: the run has not finished; evaluating its last checkpoint")
-    e = config.evaluation
+    if args.method is not None:
+        config = derive(config, {"evaluation": {"method": args.method}}, "--method")
+    own = directory.calibration()
     result = evaluate(
         config, sensorimotor,
-        seed=e.seed if args.seed is None else args.seed,
-        reach_targets=e.reach_targets if args.reach_targets is None else args.reach_targets,
-        point_targets=e.point_targets if args.point_targets is None else args.point_targets,
+        seed=config.evaluation.seed if args.seed is None else args.seed,
+        reach_targets=args.reach_targets, point_targets=args.point_targets,
+        workspace=workspace_fit(None if own is None else load_use(own, True)),
     )
     if args.json:
         print(json.dumps(result))

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -62,10 +64,12 @@ class Eyes:
     minimum 0 with red in the hue range); a look whose frame is kept asks for a whole one.
     """
 
-    def __init__(self, camera: Camera, segmenter: Segmenter, max_age: float) -> None:
+    def __init__(self, camera: Camera, segmenter: Segmenter, max_age: float,
+                 show: Callable[[Frame], None] | None = None) -> None:
         self.camera = camera
         self.segmenter = segmenter
         self.max_age = max_age
+        self.show = show  # handed every frame looked at, whole (a person's view of the table)
         params = segmenter.params
         self.needs_grey = selects_grey(params.hand) or selects_grey(params.object)
 
@@ -79,7 +83,9 @@ class Eyes:
 
     def look_with_frame(self, whole: bool = False) -> tuple[Sight, Frame]:
         """A look and the frame it was made from; `whole`: the frame will be kept or shown."""
-        frame = self.camera.read_latest(self.max_age, whole=whole or self.needs_grey)
+        frame = self.camera.read_latest(self.max_age, whole=whole or self.needs_grey or self.show is not None)
+        if self.show is not None:
+            self.show(frame)
         return Sight(self.segmenter.detect(frame.image), frame.sequence), frame
 
     def find_object(self, purpose: str) -> ObjectSight:
@@ -92,3 +98,23 @@ class Eyes:
                 "calibration's [vision.object] range",
             )
         return ObjectSight(sight.detections, sight.frame_sequence)
+
+
+UNSEEN_RETRIES = 3  # a person told the object is not in view may put it right this often
+
+
+class Placer(Protocol):
+    def unseen(self, problem: str) -> bool: ...
+
+
+def find_placed(eyes: Eyes, placer: Placer, purpose: str) -> ObjectSight:
+    """The object just placed, by vision. Told that the camera does not see it, the one who
+    placed it (`Demonstrator.unseen`) may put it right `UNSEEN_RETRIES` times; then, or when
+    they cannot, the look's VisionLost (a HalError naming the camera) is raised."""
+    for _ in range(UNSEEN_RETRIES):
+        try:
+            return eyes.find_object(purpose)
+        except VisionLost as lost:
+            if not placer.unseen(lost.message):
+                raise
+    return eyes.find_object(purpose)

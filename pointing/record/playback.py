@@ -113,6 +113,9 @@ class TapeDemonstrator(Demonstrator):
     def watch(self, state: JointState) -> bool:
         return bool(self.tape.take(topics.DEMONSTRATOR, "watch", args={"state": codec.state_json(state)})["result"])
 
+    def unseen(self, problem: str) -> bool:
+        return bool(self.tape.take(topics.DEMONSTRATOR, "unseen", args={"problem": problem})["result"])
+
     def note(self) -> dict[str, Any] | None:
         result: dict[str, Any] | None = self.tape.take(topics.DEMONSTRATOR, "note", args={})["result"]
         return result

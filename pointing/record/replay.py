@@ -31,7 +31,7 @@ from pointing.run.directory import RunDirectory
 from pointing.run.experiment import Experiment
 from pointing.run.state import RunState
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
-from pointing.setup.config import Config, arm_spec, config_hash, with_values
+from pointing.setup.config import Config, arm_spec, config_hash, derive
 
 _STAMPS = ("seq", "backend_time_s")  # differ between a session and its replay by nature
 
@@ -122,17 +122,7 @@ def replay(directory: Path, config_file: Path | None = None) -> Report:
 
 def _changed(recorded: Config, path: Path) -> Config:
     """The run's own config with F's tables laid over it (F need only say what changes)."""
-    data = recorded.model_dump(mode="json")
-    _lay_over(data, read_toml(path))
-    return with_values(recorded, data, str(path))
-
-
-def _lay_over(base: dict[str, Any], changes: dict[str, Any]) -> None:
-    for key, value in changes.items():
-        if isinstance(value, dict) and isinstance(base.get(key), dict):
-            _lay_over(base[key], value)
-        else:
-            base[key] = value
+    return derive(recorded, read_toml(path), str(path))
 
 
 def _stitched(session: list[Segment]) -> list[tuple[str, dict[str, Any]]]:

@@ -64,7 +64,7 @@ class RecordingEyes(Eyes):
     what the vision selects from); the detections are the same either way."""
 
     def __init__(self, eyes: Eyes, recorder: Recorder) -> None:
-        super().__init__(eyes.camera, eyes.segmenter, eyes.max_age)
+        super().__init__(eyes.camera, eyes.segmenter, eyes.max_age, eyes.show)
         self.recorder = recorder
 
     def look_with_frame(self, whole: bool = False) -> tuple[Sight, Frame]:
@@ -92,6 +92,11 @@ class RecordingDemonstrator(Demonstrator):
         reacted = self.demonstrator.watch(state)
         self._record("watch", {"state": state}, bool(reacted))
         return reacted
+
+    def unseen(self, problem: str) -> bool:
+        again = self.demonstrator.unseen(problem)
+        self._record("unseen", {"problem": problem}, bool(again))
+        return again
 
     def note(self) -> dict[str, Any] | None:
         note = self.demonstrator.note()

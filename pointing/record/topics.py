@@ -70,7 +70,7 @@ SCHEMAS: Final[dict[str, dict[str, Any]]] = {
                         object=_BLOB, hand_regions=_INT, object_regions=_INT, image_kept={"type": "boolean"}),
     DEMONSTRATOR: _object("pointing.DemonstratorCall", "a call to the demonstrator with its arguments and "
                           "result (`result`: whatever the call returned, any JSON, so not in the properties)",
-                          call=_one_of("place", "watch", "note", "place_again"),
+                          call=_one_of("place", "watch", "note", "place_again", "unseen"),
                           args={"type": "object", "properties": {}}),
     LEARNER: _object("pointing.LearnerTick", "after each tick: where the schedule is and what was learned",
                      stage={"type": "string"}, iteration=_INT, stimulus=_INT, episode=_INT, attempts=_INT,

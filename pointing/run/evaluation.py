@@ -1,8 +1,12 @@
 """`pointing evaluate`: what the run learned, tested on fresh targets with its own seed.
 
 Only the MRAN's direct output is used: no attempts, no demonstrator help. Pointing is
-judged with the same criterion the demonstrator uses, on where the object truly is, so it
-needs a backend that knows that (the sim and the emulated backends).
+judged with the same criterion the demonstrator uses, on where the object is. Two methods
+(`[evaluation] method`): `truth`, the simulator places each target and knows where it is
+(the sim and the emulated backends); `camera`, the demonstrator (on the lab's arm, the
+person) places each target at a spot the terminal names, and the object's table position is
+read from its pixel through the calibration's workspace fit, the joints from the encoders:
+no truth at all, so it runs on every backend.
 
 The two tests (reaching, pointing) each get a world of their own, seeded from the
 evaluation's seed and the test's name, so neither depends on how many targets the other
@@ -23,19 +27,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 
 from hal.config_schema import ConfigError
 from hal.demonstrator import Placement
 from hal.errors import DeviceFault, HalError
-from hal.registry import backend
+from hal.registry import Robot, backend
 from hal.truth import FaultDrills
 from pointing.learner.sensorimotor import SensorimotorMap
-from pointing.perception.percept import Eyes
+from pointing.perception.percept import Eyes, find_placed
+from pointing.perception.table_view import TableView
 from pointing.perception.vision import Segmenter, check_cover
 from pointing.run.runner import open_backend, start_devices
+from pointing.run.spots import fresh_spots
 from pointing.setup.build_vision import vision_params
-from pointing.setup.config import Config, robot_spec
+from pointing.setup.config import Config, evaluation_method, has_person, robot_spec
 
 TESTS = ("reach", "point")
 
@@ -51,6 +58,9 @@ class TestJob:
     test: str  # "reach" or "point"
     targets: int
     seed: int  # the evaluation's seed; the world's is `world_seed(seed, test)`
+    method: str = "truth"  # "truth" or "camera" (config.evaluation_method)
+    workspace: tuple[tuple[float, float, float], ...] | None = None  # the calibration's fit, arm plane -> image
+    against_truth: bool = False  # camera method on a simulator: judge each target by the truth as well
 
 
 def _no_results() -> dict[str, list[float]]:
@@ -66,9 +76,11 @@ def _summary(values: list[float]) -> dict[str, float | None]:
 
 def run_test(config: Config, sensorimotor: SensorimotorMap, job: TestJob,
              on_target: Callable[[], None] | None = None) -> dict[str, list[float]]:
-    """One test on a backend of its own: the raw per-target results, by name."""
+    """One test on a backend of its own: the raw per-target results, by name. Raises
+    ConfigError when the method cannot run on this backend, HalError for a device fault,
+    EOFError when the person's input closes."""
     robot = open_backend(config.model_copy(update={"seed": world_seed(job.seed, job.test)}))
-    if robot.truth is None:
+    if job.method == "truth" and robot.truth is None:
         robot.close()
         raise ConfigError("--backend", config.backend,
                           "evaluation needs a backend that knows where the object truly is (sim, can-emu, serial-emu)")
@@ -76,35 +88,125 @@ def run_test(config: Config, sensorimotor: SensorimotorMap, job: TestJob,
         # An emulated line's noise changes what is retried, not where the arm goes; drawn from
         # the seed, a reply lost in the evaluation would be lost again on every resume.
         robot.truth.fresh_noise()
-    criterion = robot_spec(config).pointing
-    threshold = config.vision.cover_threshold_px
     out = _no_results()
     try:
         start_devices(robot)
         eyes = Eyes(robot.camera, Segmenter(vision_params(config)), config.camera.max_frame_age_s)
-        for _ in range(job.targets):
-            if job.test == "reach":
-                robot.demonstrator.place(Placement.IN_REACH)
-                before = eyes.find_object("for an evaluation reach")
-                robot.arm.move_to(sensorimotor.predict(before.object_px))
-                after = eyes.look()
-                out["covered"].append(float(check_cover(before.detections, after.detections, threshold).covered))
-                if after.hand_px is not None:
-                    out["errors"].append(float(np.hypot(*(after.hand_px - before.object_px))))
-            else:
-                robot.demonstrator.place(Placement.OUT_OF_REACH)
-                sight = eyes.find_object("for an evaluation pointing")
-                joints = robot.arm.move_to(sensorimotor.predict(sight.object_px)).state.positions
-                truth = robot.truth.object_xy()
-                if truth is None:  # the demonstrator just placed it: a world without it is broken
-                    raise DeviceFault(config.backend, "the simulated world lost the object it had just placed")
-                out["points"].append(float(criterion.points_at(joints, truth)))
-                out["angles"].append(math.degrees(criterion.angle_error(joints, truth)))
-            if on_target:
-                on_target()
+        judge = _Judge(config, robot, eyes, sensorimotor, job, out)
+        if job.method == "truth":
+            judge.by_truth(on_target)
+        else:
+            judge.by_camera(on_target)
     finally:
         robot.close()
     return out
+
+
+class _Judge:
+    """One test's targets, placed and judged by one method; results appended to `out`."""
+
+    def __init__(self, config: Config, robot: Robot, eyes: Eyes, sensorimotor: SensorimotorMap, job: TestJob,
+                 out: dict[str, list[float]]) -> None:
+        self.config, self.robot, self.eyes, self.sensorimotor, self.job, self.out = (
+            config, robot, eyes, sensorimotor, job, out)
+        self.spec = robot_spec(config)
+
+    def by_truth(self, on_target: Callable[[], None] | None) -> None:
+        """The simulator places each target (its own draw) and knows where it put it."""
+        placement = Placement.IN_REACH if self.job.test == "reach" else Placement.OUT_OF_REACH
+        for _ in range(self.job.targets):
+            self.robot.demonstrator.place(placement)
+            self._one(lambda seen_px: self._truly(), on_target)
+
+    def by_camera(self, on_target: Callable[[], None] | None) -> None:
+        """The demonstrator places each target at a spot drawn here, with the arm at rest; the
+        camera, through the workspace fit, says where the object is."""
+        view = table_view(self.config, self.robot, self.job.workspace)
+        rng = np.random.default_rng(world_seed(self.job.seed, self.job.test))
+        spots = fresh_spots(self.job.test, self.job.targets, rng, self.spec, view,
+                            (self.config.camera.width_px, self.config.camera.height_px),
+                            self.config.evaluation.beyond_hand_m)
+        rest = np.array(self.spec.rest_pose)
+        for spot in spots:
+            self.robot.arm.move_to(rest)  # the table clear for the person
+            self.robot.demonstrator.place_at(spot)
+            self._one(view.object_xy, on_target)
+
+    def _truly(self) -> np.ndarray:
+        truth = self.robot.truth
+        xy = None if truth is None else truth.object_xy()
+        if xy is None:  # the demonstrator just placed it: a world without it is broken
+            raise DeviceFault(self.config.backend, "the simulated world lost the object it had just placed")
+        return xy
+
+    def _one(self, object_xy: Callable[[np.ndarray], np.ndarray], on_target: Callable[[], None] | None) -> None:
+        """One target, placed: the map's reach or pointing for where the object was seen;
+        `object_xy` says where on the table (m) an object seen at a pixel lies."""
+        before = find_placed(self.eyes, self.robot.demonstrator, f"for an evaluation {self.job.test}")
+        result = self.robot.arm.move_to(self.sensorimotor.predict(before.object_px))
+        if self.job.test == "reach":
+            after = self.eyes.look()
+            covered = check_cover(before.detections, after.detections, self.config.vision.cover_threshold_px).covered
+            self.out["covered"].append(float(covered))
+            error = None if after.hand_px is None else float(np.hypot(*(after.hand_px - before.object_px)))
+            if error is not None:
+                self.out["errors"].append(error)
+            self._tell({"test": "reach", "covered": covered, "error_px": None if error is None else round(error, 1)})
+        else:
+            joints = result.state.positions
+            points, angle = self._judged(joints, object_xy(before.object_px))
+            self.out["points"].append(float(points))
+            self.out["angles"].append(angle)
+            if self.job.against_truth and self.job.method == "camera":
+                truth = self._truly()
+                truly, truth_angle = self._judged(joints, truth)
+                self.out.setdefault("truth_points", []).append(float(truly))
+                self.out.setdefault("truth_angles", []).append(truth_angle)
+                seen = object_xy(before.object_px)
+                self.out.setdefault("xy_error_m", []).append(float(np.hypot(*(seen - truth))))
+            self._tell({"test": "point", "points": bool(points), "angle_deg": round(angle, 1)})
+        if on_target:
+            on_target()
+
+    def _judged(self, joints: np.ndarray, xy: np.ndarray) -> tuple[bool, float]:
+        """Whether `joints` point at table point `xy`, and the angle at the eye, deg."""
+        criterion = self.spec.pointing
+        return criterion.points_at(joints, xy), math.degrees(criterion.angle_error(joints, xy))
+
+    def _tell(self, fields: dict[str, Any]) -> None:
+        self.robot.demonstrator.observe({"kind": "evaluated", "stage": "evaluation", **fields})
+
+
+def table_view(config: Config, robot: Robot, workspace: tuple[tuple[float, float, float], ...] | None) -> TableView:
+    """How the camera evaluation reads the object's table position: the calibration's workspace
+    fit (corrected for parallax when `[evaluation]` gives the lens), else the backend's own
+    camera model. Raises ConfigError when there is neither."""
+    e, arm = config.evaluation, robot_spec(config).arm
+    if workspace is not None:
+        fit = np.array(workspace, dtype=float)
+        if e.camera_over_m:
+            under = (e.camera_over_m[0], e.camera_over_m[1])
+        else:  # a camera looking straight down has the point under its lens at the image's centre
+            centre = np.array([config.camera.width_px / 2, config.camera.height_px / 2])
+            x, y = cv2.perspectiveTransform(centre.reshape(1, 1, 2), np.linalg.inv(fit)).ravel()
+            under = (float(x), float(y))
+        try:
+            return TableView.from_fit(fit, plane_height=arm.plane_height, object_height=e.object_height_m,
+                                      lens_height=e.camera_height_m, under_lens=under)
+        except ValueError as exc:
+            raise ConfigError("config", "evaluation.camera_height_m", str(exc)) from None
+    if robot.truth is None:
+        raise ConfigError("--calibration", "workspace", "the camera evaluation needs the workspace fit of a "
+                          "calibration (`pointing calibrate`, the workspace step) to read where the object is")
+    reach = max(arm.link_lengths) + min(arm.link_lengths) + max(e.beyond_hand_m) + 0.5
+    extent = (np.array([-reach, 0.0]), np.array([reach, reach]))
+    return TableView.from_camera(robot.truth, extent, e.object_height_m)
+
+
+def targets_of(config: Config, method: str) -> tuple[int, int]:
+    """The evaluation's default sizes (reach, point) for a method: a person places 10 + 10."""
+    e = config.evaluation
+    return (e.reach_targets, e.point_targets) if method == "truth" else (e.camera_reach_targets, e.camera_point_targets)
 
 
 # Below this many targets in all, two spawned processes cost more than they save: each takes
@@ -121,14 +223,24 @@ class Evaluation:
     `start()` spawns the processes ahead of time, while the run still learns, so that their
     start-up is done when the map is ready; they wait for it. `close()` ends them."""
 
-    def __init__(self, config: Config, *, seed: int, reach_targets: int, point_targets: int,
-                 workers: int | None = None) -> None:
+    def __init__(self, config: Config, *, seed: int, reach_targets: int | None = None,
+                 point_targets: int | None = None, method: str | None = None, workers: int | None = None,
+                 workspace: tuple[tuple[float, float, float], ...] | None = None,
+                 against_truth: bool = False) -> None:
         self.config = config
-        self.seed, self.reach_targets, self.point_targets = seed, reach_targets, point_targets
-        jobs = [TestJob("reach", reach_targets, seed), TestJob("point", point_targets, seed)]
+        self.method = method or evaluation_method(config)
+        default_reach, default_point = targets_of(config, self.method)
+        self.reach_targets = default_reach if reach_targets is None else reach_targets
+        self.point_targets = default_point if point_targets is None else point_targets
+        self.seed = seed
+        self.parallax: str | None = None
+        jobs = [TestJob("reach", self.reach_targets, seed, self.method, workspace, against_truth),
+                TestJob("point", self.point_targets, seed, self.method, workspace, against_truth)]
         self.jobs = [job for job in jobs if job.targets > 0]
+        if has_person(config):
+            workers = 1  # one terminal, one person: the tests one after the other, here
         if workers is None:
-            big = reach_targets + point_targets >= SIDE_BY_SIDE_FROM
+            big = self.reach_targets + self.point_targets >= SIDE_BY_SIDE_FROM
             workers = min(len(self.jobs), os.cpu_count() or 1) if big else 1
         self.side_by_side = workers > 1 and len(self.jobs) > 1
         self._children: list[Any] = []
@@ -202,17 +314,28 @@ class Evaluation:
         merged = _no_results()
         for result in results:
             for key, values in result.items():
-                merged[key].extend(values)
+                merged.setdefault(key, []).extend(values)
         covered, points = merged["covered"], merged["points"]
-        return {
+        summary: dict[str, Any] = {
             "reach_error_px": _summary(merged["errors"]),
-            "reach_success_rate": round(float(np.mean(covered)), 4) if covered else None,
-            "pointing_success_rate": round(float(np.mean(points)), 4) if points else None,
+            "reach_success_rate": _rate(covered),
+            "pointing_success_rate": _rate(points),
             "pointing_angle_error_deg": _summary(merged["angles"]),
             "n_reach": self.reach_targets,
             "n_point": self.point_targets,
             "seed": self.seed,
         }
+        if self.method != "truth":  # a truth evaluation's record stays as scripts knew it
+            summary["method"] = self.method
+        if "truth_points" in merged:
+            summary["against_truth"] = {"pointing_success_rate": _rate(merged["truth_points"]),
+                                       "pointing_angle_error_deg": _summary(merged["truth_angles"]),
+                                       "object_xy_error_m": _summary(merged["xy_error_m"])}
+        return summary
+
+
+def _rate(values: list[float]) -> float | None:
+    return round(float(np.mean(values)), 4) if values else None
 
 
 def evaluate(
@@ -220,14 +343,17 @@ def evaluate(
     sensorimotor: SensorimotorMap,
     *,
     seed: int,
-    reach_targets: int,
-    point_targets: int,
+    reach_targets: int | None = None,
+    point_targets: int | None = None,
+    method: str | None = None,
     on_target: Callable[[], None] | None = None,
     workers: int | None = None,
+    workspace: tuple[tuple[float, float, float], ...] | None = None,
+    against_truth: bool = False,
 ) -> dict[str, Any]:
-    """Both tests of `Evaluation`, at once."""
-    with Evaluation(config, seed=seed, reach_targets=reach_targets, point_targets=point_targets,
-                    workers=workers) as evaluation:
+    """Both tests of `Evaluation`, at once (its arguments; its errors)."""
+    with Evaluation(config, seed=seed, reach_targets=reach_targets, point_targets=point_targets, method=method,
+                    workers=workers, workspace=workspace, against_truth=against_truth) as evaluation:
         return evaluation.run(sensorimotor, on_target)
 
 

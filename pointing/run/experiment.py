@@ -28,7 +28,7 @@ from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
 from pointing.learner.mran import FitOptions, FitResult
 from pointing.learner.sensorimotor import SensorimotorMap
-from pointing.perception.percept import Eyes, Sight, VisionLost
+from pointing.perception.percept import Eyes, ObjectSight, Sight, VisionLost, find_placed
 from pointing.perception.vision import check_cover
 from pointing.run.state import PendingAction, PlacementInForce, PointingPattern, ReachSample, RunState, StageRecord
 
@@ -215,6 +215,9 @@ class Experiment:
         state.in_force = PlacementInForce(record.placement, record.handed_over, demonstrator.note())
         return record
 
+    def _find_object(self, purpose: str) -> ObjectSight:
+        return find_placed(self.eyes, self.robot.demonstrator, purpose)
+
     # --- stage (a): motor babbling, stimuli at the hand ---------------------------------------
     def _babble(self) -> None:
         lower = np.array([lim.lower for lim in self.limits])
@@ -236,7 +239,7 @@ class Experiment:
 
     # --- stage (b): an object within reach --------------------------------------------------
     def _reach(self) -> None:
-        before = self.eyes.find_object("for the reach of stage (b)")
+        before = self._find_object("for the reach of stage (b)")
         goal = self.learner.sensorimotor.predict(before.object_px)
         joints = self.arm.move_to(goal).state.positions
         after = self.eyes.look()
@@ -256,7 +259,7 @@ class Experiment:
         start_px = None
         s = action = -1  # Q state and action; only the joint-step moves have them
         if state.target_px is None:
-            sight = self.eyes.find_object("at the start of a pointing episode")
+            sight = self._find_object("at the start of a pointing episode")
             target, start_px = sight.object_px, sight.hand_px
             goal, kind = self.learner.sensorimotor.predict(target), "mran"
         else:

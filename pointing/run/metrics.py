@@ -12,6 +12,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from hal.errors import HalError
 from pointing.run.state import RunState
 
 
@@ -42,6 +43,27 @@ def q_moves_straighten(state: RunState) -> dict[str, Any]:
     return {"episodes_with_q_moves": len(with_q),
             "reached_straight_elbow": len(straight),
             "rate": round(len(straight) / len(with_q), 4) if with_q else None}
+
+
+def unfinished_evaluation(method: str, why: BaseException) -> dict[str, Any]:
+    """The `evaluation` of a run whose evaluation was refused, failed or stopped: every measure
+    there, unmeasured (None), with what happened, so the session's metrics are never lost."""
+    if isinstance(why, (KeyboardInterrupt, EOFError)):
+        status = "stopped"  # Ctrl-C, or the person's input closed
+    elif isinstance(why, HalError):
+        status = "failed"  # a device fault
+    else:
+        status = "refused"
+    return {"reach_error_px": {"mean": None, "p95": None}, "reach_success_rate": None,
+            "pointing_success_rate": None, "pointing_angle_error_deg": {"mean": None, "p95": None},
+            "n_reach": 0, "n_point": 0, "method": method, "status": status,
+            "reason": str(why) or type(why).__name__}
+
+
+def evaluation_owed(metrics: dict[str, Any]) -> bool:
+    """Whether a finished run's metrics still owe their evaluation (one that did not finish)."""
+    evaluation = metrics.get("evaluation")
+    return isinstance(evaluation, dict) and "status" in evaluation
 
 
 def _mean(values: list[int]) -> float | None:

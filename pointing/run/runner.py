@@ -20,6 +20,7 @@ state holds it, and then repeats the tick.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import signal
 import time
 from collections.abc import Callable, Iterator
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hal.config_schema import ConfigError
+from hal.demonstrator import Demonstrator, person_waiting
 from hal.errors import HalError
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot, open_robot
@@ -45,14 +47,19 @@ from pointing.run import metrics
 from pointing.run.directory import RunDirectory
 from pointing.run.experiment import TICK_START_FIELDS, Experiment, Learner, World
 from pointing.run.state import RunState
+from pointing.run.view import ViewFile
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
 from pointing.setup.build_vision import vision_params
 from pointing.setup.calibrated import CalibrationUse
 from pointing.setup.camera_model import eye_px, workspace_box_px
-from pointing.setup.config import Config, config_hash, robot_spec
+from pointing.setup.config import Config, config_hash, evaluation_method, has_person, robot_spec
 
 if TYPE_CHECKING:
     from pointing.record.session import SessionRecorder
+
+
+log = logging.getLogger("pointing.run")
+VIEW = "view.jpg"  # the camera's latest frame, kept in the run directory while a person demonstrates
 
 
 class Stopped(Exception):
@@ -69,13 +76,25 @@ class Stopped(Exception):
         return 128 + self.signum  # 130 for SIGINT, 143 for SIGTERM, as shells report them
 
 
+class _Interrupted(BaseException):
+    """A signal that came while a tick waited for the person at the keyboard (not an Exception,
+    so that nothing between the prompt and the loop takes it for an error of its own)."""
+
+
 @contextmanager
 def _signals_noted() -> Iterator[list[int]]:
     """SIGINT and SIGTERM only note themselves while the loop runs; the loop stops at the next
-    tick boundary, where the state is whole, instead of wherever the signal fell."""
+    tick boundary, where the state is whole, instead of wherever the signal fell. A tick that
+    waits for the person's input is interrupted instead (they pressed Ctrl-C at the prompt),
+    and the run stops as the tick began."""
     noted: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, _frame: noted.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def note(signum: int, _frame: object) -> None:
+        noted.append(signum)
+        if person_waiting():
+            raise _Interrupted(signum)
+
+    previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield noted
     finally:
@@ -165,6 +184,7 @@ class Runner:
         # told once learning ends, before the evaluation, with the metrics of what was learned
         # (the evaluation's still None): what needs only those need not wait for the evaluation
         self.on_learned: Callable[[dict[str, Any]], None] | None = None
+        self.listener: Demonstrator | None = None  # told every event (the person's terminal), while a session runs
 
     # --- entry points ------------------------------------------------------------------
     def start(self) -> RunOutcome:
@@ -185,7 +205,7 @@ class Runner:
         self.directory.acquire("--resume")
         try:
             done = self.directory.finished_metrics()
-            if done is not None and done.get("finished"):
+            if done is not None and done.get("finished") and not metrics.evaluation_owed(done):
                 self.directory.release()
                 return RunOutcome(self.directory, done, already_finished=True)
             loaded = ckpt.read(self.directory.checkpoint, self.hash)
@@ -214,6 +234,7 @@ class Runner:
                 self.directory.close()  # the run's lock and log go with the session that failed to open
                 raise
         drills = robot.truth if isinstance(robot.truth, FaultDrills) else None
+        self.listener = robot.demonstrator
         try:
             self._start_recording(robot, state, resumed)
             if resumed and drills is not None:
@@ -232,13 +253,20 @@ class Runner:
             # Each session says which devices it ran on and what configure adapted to them:
             # a resumed session may run on a drive with another dictionary or firmware.
             self._event(state, "devices", {"identity": robot.identity(), "negotiated": robot.arm.negotiated()})
-            eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s)
+            view = ViewFile(self.directory.file(VIEW)) if has_person(self.config) else None
+            eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s,
+                        show=view)
             params = learner_params(self.config, eye_px(self.config, robot))
             self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
                                                 "eye_px": None if params.eye_px is None else list(params.eye_px)})
             experiment = Experiment(*self._recorded(robot, eyes), learner, params, state, rng,
                                     log=lambda kind, data: self._event(state, kind, data))
             trace = LearnerTrace()
+            robot.demonstrator.observe({
+                "kind": "run", "tick": state.tick, "stage": state.stage, "episode": state.episode,
+                "episodes": params.episodes, "view": None if view is None else str(view.path),
+                "live": None if self.recorder is None or self.recorder.live_port is None
+                else f"ws://127.0.0.1:{self.recorder.live_port}"})
             if resumed and not restored:
                 experiment.put_back_the_world()
             if state.tick == 0:
@@ -258,6 +286,8 @@ class Runner:
                     except HalError as exc:
                         self._fault(robot, experiment, started, exc, start)
                         raise
+                    except _Interrupted:
+                        self._stop(robot, experiment, started, signals[0], start, mid_tick=True)
                     if self.on_tick is not None:
                         self.on_tick(experiment)
                     if due:
@@ -272,11 +302,21 @@ class Runner:
         finally:
             self.lines_now = self._line_counters(robot)
             self._stop_recording(robot)
+            self.listener = None
             robot.close()
         try:
             if self.on_learned is not None:
                 self.on_learned(self._metrics(state, started, None))
-            evaluation = self.evaluate(self.config, learner) if self.evaluate is not None else None
+            try:
+                evaluation = self.evaluate(self.config, learner) if self.evaluate is not None else None
+            except (ConfigError, HalError, EOFError, KeyboardInterrupt) as exc:
+                # The session is what a person gave an hour for: its metrics are written
+                # whatever became of the evaluation, which is recorded as what it was.
+                self.directory.write_metrics(self._metrics(state, started, metrics.unfinished_evaluation(
+                    evaluation_method(self.config), exc)))
+                log.warning("%s: the evaluation did not finish; the session's metrics are written without it "
+                            "(evaluate again: pointing evaluate %s)", self.directory.path, self.directory.path)
+                raise
             result = self._metrics(state, started, evaluation)
             self.directory.write_metrics(result)
         finally:
@@ -371,13 +411,22 @@ class Runner:
             self._write_checkpoint(robot, experiment, started, start.world, state=kept, rng=start.rng,
                                    motion=start.motion)
 
-    def _stop(self, robot: Robot, experiment: Experiment, started: float, signum: int, start: TickStart) -> None:
+    def _stop(self, robot: Robot, experiment: Experiment, started: float, signum: int, start: TickStart,
+              *, mid_tick: bool = False) -> None:
         """Checkpoint at this tick boundary as the uninterrupted run stands here (the arm is
-        not deactivated first), hold the arm where it is, and end the run."""
+        not deactivated first), hold the arm where it is, and end the run. `mid_tick`: the
+        signal interrupted a tick waiting for the person; it is checkpointed as it began (what
+        it logged dropped), as a fault inside a tick is, so the resumed run repeats it."""
         stopped = Stopped(signum, experiment.state.tick, self.directory.path)
-        self._event(experiment.state, "stopped", {"signal": signal.Signals(signum).name})
-        self._write_checkpoint(robot, experiment, started, start.world, state=start.state(experiment.state),
-                               rng=start.rng, motion=start.motion)
+        kept = start.state(experiment.state)
+        if mid_tick and kept is not None:
+            self.directory.rewind_events(start.events_at)
+        self._event(experiment.state if kept is None else kept, "stopped", {"signal": signal.Signals(signum).name})
+        if mid_tick and kept is None:  # the tick learned before it waited: keep that, without its world
+            self._write_checkpoint(robot, experiment, started, snapshot=None)
+        else:
+            self._write_checkpoint(robot, experiment, started, start.world, state=kept, rng=start.rng,
+                                   motion=start.motion)
         try:
             robot.arm.deactivate()
         except HalError:
@@ -450,6 +499,8 @@ class Runner:
         self.directory.event(record)
         if self.recorder is not None:
             self.recorder.event(record)
+        if self.listener is not None:
+            self.listener.observe(record)
 
     def _metrics(self, state: RunState, started: float, evaluation: dict[str, Any] | None) -> dict[str, Any]:
         return metrics.build(

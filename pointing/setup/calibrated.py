@@ -8,7 +8,9 @@ devices unless told to accept it.
 
 from __future__ import annotations
 
+from collections import defaultdict
 from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
@@ -16,12 +18,12 @@ import numpy as np
 
 from calibration import calfile
 from calibration.context import Defaults
-from calibration.schema import Calibration
+from calibration.schema import Calibration, JointLimitsCal
 from calibration.workspace import apply as plane_to_image
-from hal.config_schema import ConfigError, validate
+from hal.config_schema import ConfigError
 from hal.registry import backend
 from pointing.setup.build_vision import colour_range
-from pointing.setup.config import Config, with_values
+from pointing.setup.config import Config, derive
 
 
 def defaults(config: Config) -> Defaults:
@@ -40,15 +42,20 @@ def defaults(config: Config) -> Defaults:
 
 
 def apply(config: Config, cal: Calibration, source: str) -> Config:
-    """The config with the calibration's measurements in place of its own values."""
-    data = config.model_dump(mode="json")
+    """The config with the calibration's measurements in place of its own values.
+
+    Raises ConfigError naming `source`: limits outside the config's hardware limits, a camera
+    of another frame size, zero offsets for a backend without any, or values the config refuses.
+    """
+    changes = _measured(config, cal, source)
+    return with_zero(derive(config, changes, f"{source} applied to the config"), cal, source)
+
+
+def _measured(config: Config, cal: Calibration, source: str) -> dict[str, dict[str, Any]]:
+    """The calibration's measurements as changes to the config (`derive`)."""
+    changes: defaultdict[str, dict[str, Any]] = defaultdict(dict)
     if cal.limits is not None:
-        hardware = (config.arm.limits_deg.j1, config.arm.limits_deg.j2)
-        for name, (lo, hi), (hlo, hhi), inside in cal.limits.against(hardware):
-            if not inside:
-                raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
-                                  f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
-            data["arm"]["limits_deg"][name] = [lo, hi]
+        changes["arm"]["limits_deg"] = _limits_inside_hardware(config, cal.limits, source)
     size = (config.camera.width_px, config.camera.height_px)
     if cal.camera is not None and (cal.camera.width_px, cal.camera.height_px) != size:
         raise ConfigError(source, "camera", f"made for {cal.camera.width_px} x {cal.camera.height_px} frames, the "
@@ -56,20 +63,29 @@ def apply(config: Config, cal: Calibration, source: str) -> Config:
     for ball in ("hand", "object"):
         colour = getattr(cal, ball)
         if colour is not None:
-            data["vision"][ball] = {"hue_deg": list(colour.hue_deg), "saturation_min": colour.saturation_min,
-                                    "value_min": colour.value_min}
+            changes["vision"][ball] = {"hue_deg": list(colour.hue_deg), "saturation_min": colour.saturation_min,
+                                       "value_min": colour.value_min}
     if cal.workspace is not None:
-        data["learner"]["input_box_px"] = list(cal.workspace.box_px)
+        changes["learner"]["input_box_px"] = list(cal.workspace.box_px)
     if cal.rest is not None:
-        data["rest"] = {"pose_deg": list(cal.rest.pose_deg), "radius_px": cal.rest.radius_px}
+        changes["rest"] = {"pose_deg": list(cal.rest.pose_deg), "radius_px": cal.rest.radius_px}
     if cal.eye is not None:
-        data["pointing"]["eye_offset_m"] = cal.eye.offset_m
+        changes["pointing"]["eye_offset_m"] = cal.eye.offset_m
         if cal.workspace is not None:
             eye = plane_to_image(np.asarray(cal.workspace.plane_to_image), np.array([[-cal.eye.offset_m, 0.0]]))[0]
-            data["learner"]["eye_px"] = [round(float(v), 3) for v in eye]
+            changes["learner"]["eye_px"] = [round(float(v), 3) for v in eye]
     if cal.cover is not None:
-        data["vision"]["cover_threshold_px"] = cal.cover.threshold_px
-    return with_zero(with_values(config, data, f"{source} applied to the config"), cal, source)
+        changes["vision"]["cover_threshold_px"] = cal.cover.threshold_px
+    return dict(changes)
+
+
+def _limits_inside_hardware(config: Config, limits: JointLimitsCal, source: str) -> dict[str, list[float]]:
+    hardware = (config.arm.limits_deg.j1, config.arm.limits_deg.j2)
+    for name, (lo, hi), (hlo, hhi), inside in limits.against(hardware):
+        if not inside:
+            raise ConfigError(source, f"limits.{name}_deg", f"[{lo:g}, {hi:g}] lies outside the "
+                              f"hardware's arm.limits_deg.{name} [{hlo:g}, {hhi:g}] of the config")
+    return {"j1": list(limits.j1_deg), "j2": list(limits.j2_deg)}
 
 
 # Where each backend keeps the zero offsets of its joints (J1, J2 first), as the config names it.
@@ -84,7 +100,11 @@ MOVING = ("j1", "j2")
 
 def with_zero(config: Config, cal: Calibration | None, source: str) -> Config:
     """The config with the zero offsets homing left for the file (`[zero]`, in_device false) in
-    place of its own, for the moving joints; offsets the device holds need nothing here."""
+    place of its own, for the moving joints; offsets the device holds need nothing here.
+
+    Raises ConfigError naming `source`: offsets for a backend that has none, or offsets its
+    section refuses.
+    """
     from_file = {} if cal is None or cal.zero is None else {
         j: z.offset for j, z in cal.zero.joints.items() if not z.in_device}
     if not from_file:
@@ -93,22 +113,13 @@ def with_zero(config: Config, cal: Calibration | None, source: str) -> Config:
     if path is None:
         raise ConfigError(source, "zero", f"holds zero offsets for the file, and the {config.backend} backend has "
                           f"none to set (backends with zero offsets: {', '.join(ZERO_OFFSETS)})")
-    options = config.backend_options
-    data = options.model_dump(mode="json")
-    table = data
-    for key in path[:-1]:
-        table = table[key]
-    offsets = list(table[path[-1]])
+    offsets = list(attrgetter(".".join(path))(config.backend_options))
     for j, offset in from_file.items():
         offsets[MOVING.index(j)] = offset
-    table[path[-1]] = offsets
-    changed = validate(type(options), data, source, prefix=f"zero -> {'.'.join(path)}")
-    result = with_values(config, config.model_dump(mode="json"), f"{source} zero applied to the config")
-    # The config has no public setter for a backend section; this is the one place a file
-    # other than the config changes one, and it validated the section above with its model.
-    section = backend(config.backend).section
-    result._backend_sections = {**result._backend_sections, section: changed}
-    return result
+    change: dict[str, Any] = {path[-1]: offsets}
+    for key in reversed((backend(config.backend).section, *path[:-1])):  # nested as the section is
+        change = {key: change}
+    return derive(config, change, f"{source} [zero] applied to the config")
 
 
 @dataclass(frozen=True)

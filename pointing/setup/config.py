@@ -10,14 +10,18 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from inspect import isclass
 from pathlib import Path
 from typing import Any, Literal
 
 import pydantic
 from pydantic import Field, PrivateAttr, field_validator, model_validator
+from pydantic.fields import FieldInfo
 
 from hal.config_schema import ConfigError, ElbowRangeDeg, ShoulderRangeDeg, Strict, interval, read_toml, validate
+from hal.demonstrator import PersonSpec
 from hal.geometry import PointingCriterion
 from hal.registry import BACKEND_SECTIONS, BACKENDS, RobotSpec, backend
 from hal.spec import ArmSpec, CameraSpec, JointLimits, SafetySpec
@@ -29,6 +33,13 @@ class LimitsDeg(Strict):
 
 
 HELD_JOINTS = ("j3", "j4", "j5", "j6")  # the lab arm's six joints: j1, j2 move, these four are held
+
+
+def _unset_or_pair(v: list[float], what: str) -> list[float]:
+    """A point given as [] (unset) or two finite numbers; ValueError otherwise."""
+    if v and (len(v) != 2 or not all(math.isfinite(x) for x in v)):
+        raise ValueError(f"need [] or two finite numbers {what}, got {list(v)}")
+    return v
 
 
 class ArmConfig(Strict):
@@ -250,9 +261,7 @@ class LearnerConfig(Strict):
     @field_validator("eye_px")
     @classmethod
     def _eye(cls, v: list[float]) -> list[float]:
-        if v and (len(v) != 2 or not all(math.isfinite(x) for x in v)):
-            raise ValueError(f"need [] or two finite numbers [u, v], got {list(v)}")
-        return v
+        return _unset_or_pair(v, "[u, v]")
 
     @field_validator("input_box_px")
     @classmethod
@@ -263,9 +272,51 @@ class LearnerConfig(Strict):
 
 
 class EvaluationConfig(Strict):
-    reach_targets: int = Field(200, ge=0, le=100000, description="fresh reachable targets tested after a run")
-    point_targets: int = Field(200, ge=0, le=100000, description="fresh out-of-reach targets tested after a run")
+    method: Literal["auto", "truth", "camera"] = Field(
+        "auto", description="how fresh targets are placed and judged: 'truth' (the simulator places them and knows where they are), 'camera' (the demonstrator places each at a spot the terminal names; the camera and the encoders measure), 'auto' = truth where the backend knows it and the demonstrator is scripted, else camera (ours)"
+    )
+    reach_targets: int = Field(200, ge=0, le=100000, description="fresh reachable targets tested after a run (truth)")
+    point_targets: int = Field(200, ge=0, le=100000, description="fresh out-of-reach targets tested after a run (truth)")
+    camera_reach_targets: int = Field(10, ge=0, le=100000, description="fresh reachable targets a person places (camera) (ours)")
+    camera_point_targets: int = Field(10, ge=0, le=100000, description="fresh out-of-reach targets a person places (camera) (ours)")
+    beyond_hand_m: tuple[float, float] = Field(
+        (0.03, 0.09), description="camera: out-of-reach spots lie this far beyond a straight arm's hand on the eye's line, m (ours)"
+    )
+    object_height_m: float = Field(0.015, gt=0.0, le=0.5, description="camera: height of the object's centre above the table (its radius for a ball), m (ours)")
+    camera_height_m: float | None = Field(
+        None, gt=0.0, le=10.0, description="camera: the lens above the table, m, for the object's parallax (it is lower than the fingertip the workspace fit was made with); unset = the backend's own camera model, or no correction (ours)"
+    )
+    camera_over_m: list[float] = Field(
+        [], description="camera: the table point [x, y] under the lens, m; [] = the one the image's centre shows (a camera looking straight down) (ours)"
+    )
     seed: int = Field(1000, ge=0, lt=2**32, description="the evaluation's own seed, never the run's (ours)")
+
+    @field_validator("beyond_hand_m")
+    @classmethod
+    def _beyond(cls, v: tuple[float, float]) -> tuple[float, float]:
+        return interval(v, 0.0, 2.0, "m")
+
+    @field_validator("camera_over_m")
+    @classmethod
+    def _over(cls, v: list[float]) -> list[float]:
+        return _unset_or_pair(v, "[x, y] m")
+
+    @model_validator(mode="after")
+    def _parallax(self) -> EvaluationConfig:
+        if self.camera_over_m and self.camera_height_m is None:
+            raise ValueError("camera_over_m needs camera_height_m: the point under the lens corrects nothing "
+                             "without the lens's height")
+        return self
+
+
+class DemonstratorConfig(Strict):
+    kind: Literal["auto", "person", "scripted"] = Field(
+        "auto", description="who places the object and reacts to pointing: 'auto' = scripted on simulated backends, the person at the keyboard on the lab's; a person on a simulated backend is a rehearsal of the lab's session (ours)"
+    )
+    watch: Literal["ask", "hold"] = Field(
+        "ask", description="person: 'ask' after each attempt whether the arm points, or 'hold' each pose hold_s and take Enter as 'it points' (ours)"
+    )
+    hold_s: float = Field(1.0, gt=0.0, le=60.0, description="person, watch = 'hold': each attempt's pose is held this long, s (ours)")
 
 
 class RecordConfig(Strict):
@@ -296,10 +347,18 @@ class Config(Strict):
     learner: LearnerConfig = LearnerConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
     record: RecordConfig = RecordConfig()
+    demonstrator: DemonstratorConfig = DemonstratorConfig()
     # Per-backend sections ([sim], [can], [serial]) are checked by their backends' own models:
-    # the tables as the file gave them (kept for the hash and the record), and the configured
-    # backend's validated options. Only this module sets them.
+    # every section the file has, and the configured backend's even when it has none. Whole
+    # from construction (the configured backend's at its defaults); only `_with_sections`
+    # replaces them, with the sections of the data `load` or `derive` resolves.
     _backend_sections: dict[str, pydantic.BaseModel] = PrivateAttr(default_factory=dict)
+
+    def model_post_init(self, context: Any, /) -> None:
+        # Here and not on first read: a property that filled them in would change
+        # `as_dict(config)` by being read.
+        section = backend(self.backend).section
+        self._backend_sections = {section: _section_model(section)()}
 
     @field_validator("backend")
     @classmethod
@@ -310,11 +369,9 @@ class Config(Strict):
 
     @property
     def backend_options(self) -> pydantic.BaseModel:
-        """The configured backend's own section, validated when the config was loaded."""
-        section = backend(self.backend).section
-        if section not in self._backend_sections:  # a Config built in code, not loaded
-            self._backend_sections = {**self._backend_sections, section: _section_model(section)()}
-        return self._backend_sections[section]
+        """The configured backend's own section: the file's, validated when the config was
+        loaded, or its defaults."""
+        return self._backend_sections[backend(self.backend).section]
 
     @model_validator(mode="after")
     def _box_in_image(self) -> Config:
@@ -324,6 +381,17 @@ class Config(Strict):
                 f"learner.input_box_px: {box} must lie inside the "
                 f"{self.camera.width_px} x {self.camera.height_px} image"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _demonstrator_exists(self) -> Config:
+        if self.demonstrator.kind == "scripted" and not BACKENDS[self.backend].simulated:
+            simulated = ", ".join(name for name, d in BACKENDS.items() if d.simulated)
+            raise ValueError(f"demonstrator.kind: 'scripted' needs a simulated world ({simulated}); on the "
+                             f"{self.backend} backend a person is the demonstrator ('person' or 'auto')")
+        if self.evaluation.method == "truth" and not BACKENDS[self.backend].simulated:
+            raise ValueError(f"evaluation.method: 'truth' needs a backend that knows where the object truly is; "
+                             f"the {self.backend} backend has only its camera ('camera' or 'auto')")
         return self
 
     @model_validator(mode="after")
@@ -383,6 +451,21 @@ def arm_spec(config: Config) -> ArmSpec:
     )
 
 
+def has_person(config: Config) -> bool:
+    """Whether a person at the keyboard is the demonstrator (on a simulated backend: a rehearsal)."""
+    kind = config.demonstrator.kind
+    return kind == "person" or (kind == "auto" and not BACKENDS[config.backend].simulated)
+
+
+def evaluation_method(config: Config) -> str:
+    """'truth' or 'camera': `auto` is truth only where the world is simulated and nobody
+    rehearses, since in a rehearsal nothing of the simulator's truth may judge the session."""
+    method = config.evaluation.method
+    if method != "auto":
+        return method
+    return "truth" if BACKENDS[config.backend].simulated and not has_person(config) else "camera"
+
+
 def robot_spec(config: Config) -> RobotSpec:
     s, si = config.safety, in_si(config)
     arm = arm_spec(config)
@@ -405,6 +488,7 @@ def robot_spec(config: Config) -> RobotSpec:
         ),
         rest_pose=si.rest_pose,
         seed=config.seed,
+        person=PersonSpec(config.demonstrator.watch, config.demonstrator.hold_s) if has_person(config) else None,
     )
 
 
@@ -430,8 +514,7 @@ def load(path: Path | None, overrides: dict[str, Any] | None = None, *, recorded
     if recorded:
         _drop_retired(data, source)
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
-    sections = _pop_backend_sections(data, source)
-    config = _with_sections(validate(Config, data, source), sections, source)
+    config = _resolved(data, source)
     if not recorded:  # a run's record ran as it ran (at 240 Hz before this check): it resumes and replays so
         _control_period_in_steps(config, source)
     return config
@@ -448,12 +531,69 @@ def _drop_retired(data: dict[str, Any], source: str) -> None:
             del section[key]
 
 
-def with_values(config: Config, data: dict[str, Any], source: str) -> Config:
-    """A config from changed values of `config` (a calibration, a flag), validated again,
-    keeping its backend sections."""
-    given = {name: options.model_dump(mode="json", exclude_defaults=True)
-             for name, options in config._backend_sections.items()}
-    return _with_sections(validate(Config, data, source), given, source)
+def derive(config: Config, changes: Mapping[str, Any], source: str) -> Config:
+    """`config` with `changes` in place of its values (a flag, a calibration, a replay's file).
+
+    `changes` is a nested, partial mapping in the form of `as_dict`, top-level tables and
+    backend sections alike (`{"learner": {"episodes": 3}}`, `{"sim": {"dynamixel": {...}}}`).
+    It is merged table by table into everything `config` resolved, so what it leaves out keeps
+    its value and its part of `config_hash`, and the whole is validated as `load` validates a
+    file: each backend section by its own model, the configured backend's required keys, and
+    the control period against a simulated world's physics rate when the changes alter either
+    (a recorded run that ran off the steps keeps running as it ran).
+
+    Raises ConfigError naming `source` and the first field the changed values make invalid.
+    """
+    derived = _resolved(_laid_over(as_dict(config), changes, Config), source)
+    if _timing(derived) != _timing(config):
+        _control_period_in_steps(derived, source)
+    return derived
+
+
+def _resolved(data: dict[str, Any], source: str) -> Config:
+    """A config from a file's tables (changed in place: the backend sections are taken out)."""
+    sections = _pop_backend_sections(data, source)
+    return _with_sections(validate(Config, data, source), sections, source)
+
+
+def _laid_over(base: Any, change: Any, model: type[pydantic.BaseModel] | None) -> Any:
+    """`change` over `base`: a table merged key by key into the table it changes, anything
+    else in its place. A table that names another variant of a union (a file camera for a USB
+    one) replaces the old table whole, as the other variant's keys do not belong to it."""
+    if not isinstance(change, Mapping):
+        return change
+    merged = dict(base) if isinstance(base, dict) else {}
+    for key, value in change.items():
+        field, table_model = _part(model, key)
+        here = None if _other_variant(field, merged.get(key), value) else merged.get(key)
+        merged[key] = _laid_over(here, value, table_model)
+    return merged
+
+
+def _part(
+    model: type[pydantic.BaseModel] | None, key: str
+) -> tuple[FieldInfo | None, type[pydantic.BaseModel] | None]:
+    """The field `key` of `model` and the model of the table it holds; a backend section is
+    the config's table of its own model. None where the schema says nothing more (a union, a
+    free-form table, a key it does not have, which validation then refuses)."""
+    if model is Config and key in BACKEND_SECTIONS:
+        return None, _section_model(key)
+    field = None if model is None else model.model_fields.get(key)
+    annotation = None if field is None else field.annotation
+    return field, annotation if isclass(annotation) and issubclass(annotation, pydantic.BaseModel) else None
+
+
+def _other_variant(field: FieldInfo | None, base: Any, change: Any) -> bool:
+    tag = None if field is None else field.discriminator
+    return (isinstance(tag, str) and isinstance(base, dict) and isinstance(change, Mapping)
+            and tag in change and change[tag] != base.get(tag))
+
+
+def _timing(config: Config) -> tuple[float, dict[str, int]]:
+    """What `_control_period_in_steps` checks: the control period and the physics rates."""
+    rates = {name: hz for name, options in config._backend_sections.items()
+             if (hz := getattr(options, "physics_hz", None)) is not None}
+    return config.safety.control_period_s, rates
 
 
 def _with_sections(config: Config, sections: dict[str, dict[str, Any]], source: str) -> Config:
@@ -497,8 +637,9 @@ def section_defaults() -> dict[str, pydantic.BaseModel]:
 
 
 def as_dict(config: Config) -> dict[str, Any]:
-    """Everything the file said, resolved (the backend sections too): the recordable form."""
-    data = config.model_dump(mode="json")
+    """Everything the file said, resolved (the backend sections too): the recordable form.
+    An unset value (None) is left out, as TOML has no null; read back, it is unset again."""
+    data = config.model_dump(mode="json", exclude_none=True)
     data.update({name: options.model_dump(mode="json", exclude_none=True)
                  for name, options in config._backend_sections.items()})
     return data

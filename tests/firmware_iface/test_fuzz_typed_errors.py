@@ -177,6 +177,10 @@ def test_any_bytes_leave_the_chain_answering(inputs):
             statuses(list(chain.feed(data)))
         assert chain.handler_faults == {}
         ids = {s.id for s in chain.servos}
+        # The host waits for the line to go quiet before it pings: a frame left half received
+        # (a header whose length promises more) would take the ping as its body otherwise, on
+        # a real servo too.
+        chain.line_quiet()
         assert {p.id for p in statuses(list(chain.feed(protocol.ping(protocol.BROADCAST_ID))))} == ids
     finally:
         chain.close()

@@ -195,7 +195,11 @@ def test_a_fault_in_the_evaluation_lets_the_resume_evaluate_again(tmp_path, monk
 
     monkeypatch.setattr(run_cmd.Evaluation, "run", unplugged)
     assert main(["run", "--config", str(quick_config(tmp_path)), "--out", str(run)]) == 1
-    assert not (run / "metrics.json").exists()
+    # the session is kept whole; its evaluation recorded as what became of it
+    owed = metrics(run)["evaluation"]
+    assert owed["status"] == "failed" and "gone during the evaluation" in owed["reason"]
+    assert owed["pointing_success_rate"] is None
     monkeypatch.undo()
     assert main(["run", "--resume", str(run)]) == 0
     assert metrics(run)["finished"] is True and metrics(run)["evaluation"]["n_point"] == 3
+    assert "status" not in metrics(run)["evaluation"]
