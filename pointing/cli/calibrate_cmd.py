@@ -21,6 +21,7 @@ from calibration.ui import Answers, AutoAnswers, TerminalAnswers
 from calibration.wizard import OWNER, STEP_NAMES, StepFailed, Stopped, calibrate, parse_steps
 from hal.config_schema import ConfigError
 from hal.registry import BACKENDS, Robot
+from pointing import signals
 from pointing.run.runner import open_backend, start_devices
 from pointing.setup.calibrated import defaults, with_zero
 from pointing.setup.config import Config, load
@@ -56,9 +57,14 @@ def main(args: argparse.Namespace) -> int:
     except (Stopped, StepFailed) as exc:
         console.print(f"[red]stopped: {exc}[/red]; {args.out} untouched{_kept_note(ctx, args.out)}")
         return 1
-    except KeyboardInterrupt:
-        console.print(f"\n[red]interrupted[/red]; {args.out} untouched{_kept_note(ctx, args.out)}")
-        return 130
+    except KeyboardInterrupt as stop:
+        console.print(f"\n[red]stopped by {signals.named(stop)}[/red]; {args.out} untouched{_kept_note(ctx, args.out)}")
+        return signals.exit_code(stop)
+    except EOFError:
+        # The answers ended (stdin from a file that ran out, a closed terminal): a user error,
+        # with what was measured kept as at Ctrl-C.
+        raise ConfigError("standard input", "", f"closed before the wizard finished; {args.out} "
+                          f"untouched{_kept_note(ctx, args.out)}") from None
     except BaseException:
         console.print(f"[red]the session ended on an error[/red]; {args.out} untouched{_kept_note(ctx, args.out)}")
         raise

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 from hal.config_error import ConfigError, shorten
 from hal.errors import HalError
 from hal.registry import BACKENDS
+from pointing import signals
 from pointing.cli.flags import finite_float, int_of
 
 if TYPE_CHECKING:
@@ -197,13 +198,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
     logging.getLogger("pointing").setLevel(level)
     try:
-        return _dispatch(args)
+        with signals.raised():
+            return _dispatch(args)
     except ConfigError as exc:
         return _say(2, f"error: {exc}")
     except HalError as exc:
         return _say(1, f"device error: {exc}")
-    except KeyboardInterrupt:
-        return _say(130, "stopped by Ctrl-C")
+    except KeyboardInterrupt as stop:
+        return _say(signals.exit_code(stop), f"stopped by {signals.named(stop)}")
     except BrokenPipeError:  # the reader went away (`| head`): nothing left to say to it
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

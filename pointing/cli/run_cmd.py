@@ -122,11 +122,25 @@ def run(args: argparse.Namespace) -> int:
     if outcome.already_finished:
         console.print(f"{directory.path}: this run already finished; nothing to resume "
                       f"(metrics in {directory.file(RunDirectory.METRICS)})")
+        _complete_figures(config, directory, outcome.metrics)
         return 0
     for future in drawn:
         future.result()  # a figure that failed to draw fails the command, as it always did
     _summary(outcome.metrics, directory, figures=config.record.figures)
     return 0
+
+
+def _complete_figures(config: Config, directory: RunDirectory, metrics: dict[str, Any]) -> None:
+    """A finished run owes its figures too: those a stop left undrawn are drawn now."""
+    if not config.record.figures:
+        return
+    from pointing.run import figures
+
+    left = figures.missing(directory.figures)
+    if left:
+        _draw(metrics, directory.figures)
+        console.print(f"drew the figures a stop had left undrawn ({', '.join(left)}) in {directory.figures}",
+                      soft_wrap=True, markup=False, highlight=False)
 
 
 def _draw(metrics: dict[str, Any], where: Path) -> list[Path]:

@@ -150,13 +150,22 @@ def success(metrics: dict[str, Any], path: Path) -> Path:
     return _save(fig, path)
 
 
+FIGURES = (
+    (neurons, "fig7_neurons.png"),
+    (error, "fig8_error.png"),
+    (excitation, "fig9_excitation.png"),
+    (trajectory, "fig10_trajectory.png"),
+    (attempts, "attempts_per_episode.png"),
+    (success, "pointing_success.png"),
+)
+
+
 def draw_all(metrics: dict[str, Any], directory: Path) -> list[Path]:
+    """Every figure of a run into `directory` (each PNG written whole, atomically)."""
     directory.mkdir(parents=True, exist_ok=True)
-    return [
-        neurons(metrics, directory / "fig7_neurons.png"),
-        error(metrics, directory / "fig8_error.png"),
-        excitation(metrics, directory / "fig9_excitation.png"),
-        trajectory(metrics, directory / "fig10_trajectory.png"),
-        attempts(metrics, directory / "attempts_per_episode.png"),
-        success(metrics, directory / "pointing_success.png"),
-    ]
+    return [draw(metrics, directory / name) for draw, name in FIGURES]
+
+
+def missing(directory: Path) -> list[str]:
+    """The figures `directory` does not hold yet (a run stopped while they were drawn)."""
+    return [name for _, name in FIGURES if not (directory / name).is_file()]

@@ -73,7 +73,7 @@ class Stopped(Exception):
 
     @property
     def exit_code(self) -> int:
-        return 128 + self.signum  # 130 for SIGINT, 143 for SIGTERM, as shells report them
+        return 128 + self.signum  # 130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP, as shells report them
 
 
 class _Interrupted(BaseException):
@@ -94,7 +94,7 @@ def _signals_noted() -> Iterator[list[int]]:
         if person_waiting():
             raise _Interrupted(signum)
 
-    previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         yield noted
     finally:

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from hal.config_schema import ConfigError
+from pointing import signals
 from pointing.run.directory import RunDirectory
 from pointing.sweep import report
 from pointing.sweep import task as one
@@ -41,11 +42,11 @@ def main(args: argparse.Namespace) -> int:
     try:
         with engine(args.engine, args.jobs, args.scheduler) as runner:
             _make(runner.results(pending), runner.slots, len(planned), runs, configs, seeds, args.out)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         report.write(args.out, report.document(configs, seeds, runs))
-        console.print("pointing: stopped by Ctrl-C; the runs under way checkpointed; the same command "
-                      "continues the sweep", soft_wrap=True)
-        return 130
+        console.print(f"pointing: stopped by {signals.named(stop)}; the runs under way checkpointed; the same "
+                      "command continues the sweep", soft_wrap=True)
+        return signals.exit_code(stop)
     doc = report.document(configs, seeds, runs)
     path = report.write(args.out, doc)
     out.print(report.table(doc))

@@ -1,0 +1,89 @@
+"""SIGTERM, SIGHUP and the end of input outside the run's loop end a command as Ctrl-C does:
+one line, 128 + the signal's number, nothing lost that Ctrl-C keeps."""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+import pexpect
+import pytest
+
+from tests.pointing.run_helpers import metrics, pointing
+
+BACKSTOP_S = 600  # a prompt that never comes fails the test instead of hanging it
+
+
+def _spawn(*args: str) -> pexpect.spawn:
+    return pexpect.spawn(sys.executable, ["-m", "pointing.cli", *args], timeout=BACKSTOP_S, dimensions=(50, 200))
+
+
+def _ended(child: pexpect.spawn) -> str:
+    child.expect(pexpect.EOF)
+    child.close()
+    return child.before.decode(errors="replace")
+
+
+def test_the_wizard_at_the_end_of_its_input_is_one_line_and_exit_2(tmp_path):
+    out = tmp_path / "calibration.toml"
+    done = pointing("calibrate", "--out", str(out))  # stdin: the test's, empty
+    assert done.returncode == 2, done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("pointing: error: standard input: closed before the wizard finished")
+    assert "internal error" not in done.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_in_the_wizard_is_a_stop_like_ctrl_c(tmp_path, stop):
+    child = _spawn("calibrate", "--out", str(tmp_path / "calibration.toml"))
+    child.expect(r"\[run/skip\]")
+    child.kill(stop)
+    said = _ended(child)
+    assert child.exitstatus == 128 + stop, said
+    assert f"stopped by {signal.Signals(stop).name}" in said
+
+
+@pytest.mark.slow
+def test_sigterm_in_the_evaluation_keeps_the_session_and_says_so(tmp_path):
+    config = tmp_path / "pointing.toml"
+    config.write_text("[record]\nenabled = false\nfigures = false\n")
+    child = _spawn("run", "--config", str(config), "--demonstrator", "person", "--episodes", "1",
+                   "--out", str(tmp_path / "run"))
+    while child.expect([r"evaluation, reach target 1 of 10\] Put", r"pointing at the object\? Type p",
+                        r"then press Enter"]) != 0:
+        child.sendline("p" if "Type p" in child.after.decode() else "")
+    child.kill(signal.SIGTERM)
+    said = _ended(child)
+    assert child.exitstatus == 143, said
+    assert "pointing: stopped by SIGTERM" in said
+    m = metrics(tmp_path / "run")
+    assert m["finished"] and m["evaluation"]["status"] == "stopped"
+
+
+@pytest.mark.slow
+def test_sighup_at_a_prompt_of_the_loop_checkpoints_and_says_how_to_resume(tmp_path):
+    config = tmp_path / "pointing.toml"
+    config.write_text("[record]\nenabled = false\nfigures = false\n")
+    child = _spawn("run", "--config", str(config), "--demonstrator", "person", "--episodes", "1",
+                   "--out", str(tmp_path / "run"))
+    child.expect(r"placement 1\] Put the object")
+    child.kill(signal.SIGHUP)
+    said = _ended(child)
+    assert child.exitstatus == 129, said
+    assert "stopped by SIGHUP" in said and f"pointing run --resume {tmp_path / 'run'}" in said
+    assert (tmp_path / "run" / "checkpoint.npz").exists()
+
+
+@pytest.mark.slow
+def test_a_resume_of_a_finished_run_draws_the_figures_a_stop_left_undrawn(tmp_path):
+    config = tmp_path / "pointing.toml"
+    config.write_text("[learner]\nepisodes = 1\n[evaluation]\nreach_targets = 2\npoint_targets = 2\n"
+                      "[record]\nenabled = false\n")
+    run = tmp_path / "run"
+    assert pointing("run", "--config", str(config), "--out", str(run)).returncode == 0
+    (run / "figures" / "fig9_excitation.png").unlink()  # as a stop in the middle of drawing leaves them
+    (run / "figures" / "pointing_success.png").unlink()
+    again = pointing("run", "--resume", str(run))
+    assert again.returncode == 0, again.stderr
+    assert "drew the figures a stop had left undrawn (fig9_excitation.png, pointing_success.png)" in again.stderr
+    assert (run / "figures" / "fig9_excitation.png").is_file() and (run / "figures" / "pointing_success.png").is_file()
