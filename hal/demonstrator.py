@@ -29,24 +29,35 @@ class InputClosed(HalError, EOFError):
     gone, so the run stops as at any device fault (checkpointed, resumable)."""
 
 
-_waiting: list[bool] = [False]  # one person, one main thread: signals are handled there too
+class _Wait:
+    """Whether the process waits on the person's input, and a stop noted that must end it."""
+
+    waiting = False
+    pending: BaseException | None = None
 
 
 @contextmanager
 def waiting_for_person() -> Iterator[None]:
     """Marks a wait on the person's input. A run notes SIGINT and SIGTERM and stops at the next
     tick boundary, but a person who presses Ctrl-C at a prompt is not going to press Enter
-    first: during such a wait the run's signal handler interrupts the wait instead."""
-    _waiting[0] = True
+    first: a stop asked for during such a wait (`interrupt_person`), or just before it, ends
+    the wait by raising it."""
+    if _Wait.pending is not None:
+        stop, _Wait.pending = _Wait.pending, None
+        raise stop
+    _Wait.waiting = True
     try:
         yield
     finally:
-        _waiting[0] = False
+        _Wait.waiting = False
 
 
-def person_waiting() -> bool:
-    """Whether the process is blocked on the person's input (see `waiting_for_person`)."""
-    return _waiting[0]
+def interrupt_person(stop: BaseException | None) -> None:
+    """Raise `stop` now if the process waits on the person (a signal handler calls this), else at
+    the start of the next wait; None withdraws a stop not yet raised."""
+    if stop is not None and _Wait.waiting:
+        raise stop
+    _Wait.pending = stop
 
 
 class Placement(str, Enum):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from pointing.record.replay import replay
 
@@ -21,8 +22,12 @@ def main(args: argparse.Namespace) -> int:
     lines = [f"replayed {report.ticks} ticks, {report.calls} recorded calls, from {report.segments} segment(s)"]
     lines += [f"  {path} ended without its footer (the run was killed); read up to its last whole chunk"
               for path in report.truncated]
+    if report.unjudged:
+        lines.append(f"not judged by a replay (what they change is in the recording itself, or comes after "
+                     f"the session): {', '.join(report.unjudged)}")
     if report.identical:
-        lines.append("identical: the replay learned exactly what the run's checkpoint holds")
+        lines.append("identical: the replay learned exactly what the run's checkpoint holds"
+                     + (" (with the keys above as the session had them)" if report.unjudged else ""))
     elif args.config is not None:
         at = out.get("settings_matter_at_tick")
         if at is not None:
@@ -37,7 +42,8 @@ def main(args: argparse.Namespace) -> int:
     else:
         lines.append(f"diverged at tick {out['tick']} on {out['channel']}: expected {out['expected']}, "
                      f"got {out['got']}")
-    print("\n".join(lines))
+    # With --json, stdout is the one JSON document and the prose goes to stderr.
+    print("\n".join(lines), file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(out))
     return 0 if report.identical or args.config is not None else DIVERGED

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from hal.config_schema import ConfigError, read_toml
+from hal.registry import BACKEND_SECTIONS
 from pointing.record import topics
 from pointing.record.codec import plain, without_nulls
 from pointing.record.learner import LearnerTrace
@@ -31,7 +32,7 @@ from pointing.run.directory import RunDirectory
 from pointing.run.experiment import Experiment
 from pointing.run.state import RunState
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
-from pointing.setup.config import Config, arm_spec, config_hash, derive
+from pointing.setup.config import Config, arm_spec, as_dict, config_hash, derive
 
 _STAMPS = ("seq", "backend_time_s")  # differ between a session and its replay by nature
 
@@ -47,10 +48,13 @@ class Report:
     settings_matter_at: int | None = None  # the first tick whose learning differs from the session's
     difference: dict[str, Any] | None = None  # the first difference from the checkpoint
     notes: list[str] = field(default_factory=list)
+    unjudged: list[str] = field(default_factory=list)  # changed keys whose effect the recording itself holds
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"identical": self.identical, "ticks": self.ticks, "calls": self.calls,
                                "segments": self.segments, "truncated_segments": self.truncated}
+        if self.unjudged:
+            out["unjudged_keys"] = self.unjudged
         if self.divergence is not None:
             d = self.divergence
             out.update(tick=d.tick, channel=d.channel, expected=d.expected, got=d.got)
@@ -75,16 +79,21 @@ def replay(directory: Path, config_file: Path | None = None) -> Report:
     learned = {m["tick"]: m for topic, m in kept if topic == topics.LEARNER}
     events = [m for topic, m in kept if topic == topics.EVENTS]
     model = _camera_model(events, session[0].path)
-    eye = model.get("eye_px") if config.learner.line_through == "eye" else None
+    changed = _changed_keys(recorded, config)
+    # A box or an eye the --config sets is the learner's, as the runner would have taken it.
+    box = config.learner.input_box_px if "learner.input_box_px" in changed else model["input_box_px"]
+    eye = config.learner.eye_px if "learner.eye_px" in changed else model.get("eye_px")
+    eye = eye if config.learner.line_through == "eye" and eye else None
 
     state = RunState()
     tape = Tape(calls, lambda: state.tick)
     world = TapeWorld(TapeArm(tape, arm_spec(config).limits), TapeDemonstrator(tape))
     eyes = TapeEyes(tape, str(session[0].session.get("camera", "camera")))
-    learner = build_learner(config, _box(model["input_box_px"], session[0].path))
+    learner = build_learner(config, _box(list(box), session[0].path))
     params = learner_params(config, None if eye is None else (float(eye[0]), float(eye[1])))
     experiment = Experiment(world, eyes, learner, params, state, learner_rng(config.seed))
-    report = Report(True, 0, 0, len(session), [str(s.path) for s in session if s.truncated])
+    report = Report(True, 0, 0, len(session), [str(s.path) for s in session if s.truncated],
+                    unjudged=[key for key in changed if key.split(".")[0] in UNJUDGED])
     put_back = {s.start_tick: s for s in session[1:] if not _world_restored(s)}
     target = loaded.document.state
     trace = LearnerTrace()
@@ -120,16 +129,41 @@ def replay(directory: Path, config_file: Path | None = None) -> Report:
     return report
 
 
+# What these tables change is itself in the recording (the detections, the arm's motion, the
+# demonstrator's reactions, the world), or comes after the session (its evaluation): a replay
+# plays the recording back and cannot say what they would have changed.
+UNJUDGED = ("vision", "camera", "safety", "pointing", "evaluation", "record", "demonstrator",
+            *BACKEND_SECTIONS)
+
+
+def _changed_keys(recorded: Config, config: Config) -> list[str]:
+    """The dotted keys whose values differ between two configs."""
+    def flat(data: Any, prefix: str = "") -> dict[str, Any]:
+        if not isinstance(data, dict):
+            return {prefix: data}
+        out: dict[str, Any] = {}
+        for key, value in data.items():
+            out.update(flat(value, f"{prefix}.{key}" if prefix else str(key)))
+        return out
+
+    before, after = flat(as_dict(recorded)), flat(as_dict(config))
+    return sorted(key for key in before.keys() | after.keys() if before.get(key) != after.get(key))
+
+
 def _changed(recorded: Config, path: Path) -> Config:
     """The run's own config with F's tables laid over it (F need only say what changes)."""
     return derive(recorded, read_toml(path), str(path))
 
 
 def _stitched(session: list[Segment]) -> list[tuple[str, dict[str, Any]]]:
-    """Each segment's messages in call order, up to the tick the next segment resumed from."""
+    """Each segment's messages in call order, up to the tick the next segment resumed from,
+    where it repeated that tick: a resume from the run's last checkpoint (stopped in its
+    evaluation or its figures) repeats none, and cuts nothing."""
     out: list[tuple[str, dict[str, Any]]] = []
     for index, segment in enumerate(session):
-        end = session[index + 1].start_tick if index + 1 < len(session) else None
+        following = session[index + 1] if index + 1 < len(session) else None
+        repeats = following is not None and any(topic in topics.TAPE_TOPICS for topic, _ in following.messages)
+        end = following.start_tick if following is not None and repeats else None
         ordered = sorted(segment.messages, key=lambda item: int(item[1].get("seq", 0)))
         out += [(topic, m) for topic, m in ordered if end is None or int(m.get("tick", 0)) < end]
     return out

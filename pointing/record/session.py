@@ -23,6 +23,7 @@ import numpy as np
 from foxglove.channels import CompressedImageChannel, ImageAnnotationsChannel
 from foxglove.mcap import MCAPWriteOptions
 
+from hal.config_schema import ConfigError
 from hal.types import CommandResult, Frame, JointState
 from pointing.perception.percept import Sight
 from pointing.record import codec, topics
@@ -58,13 +59,13 @@ class SessionRecorder:
         self.context = foxglove.Context()
         self.path: Path | None = None
         self.segment = 0
+        # The server first: a port that cannot be had is refused before a recording is begun.
+        self.server = None if live_port is None else _served(self.context, live_port)
         if directory is not None:
             self.segment, self.path = next_segment(directory)
         # Chunks of 256 KiB: a killed run loses at most the chunk being written since the last flush.
         self.writer = None if self.path is None else foxglove.open_mcap(
             self.path, context=self.context, writer_options=MCAPWriteOptions(chunk_size=256 << 10))
-        self.server = None if live_port is None else foxglove.start_server(
-            name="pointing", host="127.0.0.1", port=live_port, context=self.context)
         self._seq = itertools.count()
         self._channels = {topic: foxglove.Channel(topic, schema=schema, context=self.context)
                           for topic, schema in topics.SCHEMAS.items()}
@@ -144,3 +145,13 @@ def _degrees(radians: np.ndarray) -> str:
 def _text(value: str) -> str:
     # Joint names and limit reasons repeat in every message of the trace: quoted once each.
     return json.dumps(str(value))
+
+
+def _served(context: foxglove.Context, port: int) -> Any:
+    """foxglove's WebSocket server on 127.0.0.1:`port`; a port that is taken is the flag's
+    fault (ConfigError naming --live-port), not an internal error."""
+    try:
+        return foxglove.start_server(name="pointing", host="127.0.0.1", port=port, context=context)
+    except RuntimeError as exc:
+        raise ConfigError("--live-port", str(port), f"cannot be served on 127.0.0.1 ({exc}); pick another "
+                          "port, or 0 for any free one") from None

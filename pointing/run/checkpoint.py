@@ -162,7 +162,8 @@ def refused(exc: ConfigError, build: str | None = None) -> ConfigError:
 def read(path: Path, expected_config_hash: str | None = None) -> Checkpoint:
     source = str(path)
     if not Path(path).is_file():
-        raise ConfigError(source, "", "no checkpoint here (the run never reached its first checkpoint)")
+        raise ConfigError(source, "", "no checkpoint here (the run never reached its first one, so nothing was "
+                          "learned); start it again: `pointing run --out` this directory")
     try:
         arrays = read_npz(path)
         archive = validate(CheckpointFile, nested(arrays, source), source)

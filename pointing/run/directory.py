@@ -87,15 +87,28 @@ class RunDirectory:
         calibration file goes beside the config, so a resume uses the very same one."""
         self.path.mkdir(parents=True, exist_ok=True)
         self.acquire("--out")
-        if self.file(self.CONFIG).exists() or self.checkpoint.exists():
+        if self.checkpoint.exists() or self.file(self.METRICS).exists():
             self.release()
             raise ConfigError(str(self.path), "--out",
                               "already holds a run; pick another --out, or continue it with --resume")
+        if self.file(self.CONFIG).exists():
+            self._clear_abandoned()
         header = "# The resolved configuration of this run, as it was used.\n"
         atomic_write_text(self.file(self.CONFIG), header + tomli_w.dumps(as_dict(config)))
         if calibration is not None:
             atomic_write_bytes(self.file(self.CALIBRATION), Path(calibration).read_bytes())
         self.file(self.EVENTS).write_text("")
+
+    # What a start leaves before its first checkpoint: no learning, nothing to resume.
+    ABANDONED = (CONFIG, EVENTS, CALIBRATION, "view.jpg", "session*.mcap", ".*.tmp")
+
+    def _clear_abandoned(self) -> None:
+        """A run that failed or was killed before its first checkpoint (a busy live port, a
+        kill in the first write) learned nothing and cannot be resumed: its files go, so the
+        directory is a new run's again instead of neither a run nor free."""
+        for pattern in self.ABANDONED:
+            for path in self.path.glob(pattern):
+                path.unlink(missing_ok=True)
 
     def load_config(self) -> Config:
         path = self.file(self.CONFIG)

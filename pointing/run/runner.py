@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hal.config_schema import ConfigError
-from hal.demonstrator import Demonstrator, person_waiting
+from hal.demonstrator import Demonstrator, interrupt_person
 from hal.errors import HalError
 from hal.lifecycle import LifecycleState
 from hal.registry import Robot, open_robot
@@ -91,13 +91,13 @@ def _signals_noted() -> Iterator[list[int]]:
 
     def note(signum: int, _frame: object) -> None:
         noted.append(signum)
-        if person_waiting():
-            raise _Interrupted(signum)
+        interrupt_person(_Interrupted(signum))
 
     previous = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         yield noted
     finally:
+        interrupt_person(None)  # the loop has stopped for it, or is over
         for s, handler in previous.items():
             signal.signal(s, handler)
 

@@ -34,6 +34,7 @@ from hal.lab.camera_options import FileCameraOptions
 from hal.registry import BACKENDS, backend
 from pointing.cli.main import main
 from pointing.record.replay import _changed
+from pointing.run import figures
 from pointing.run.directory import RunDirectory
 from pointing.setup.calibrated import MOVING, ZERO_OFFSETS, apply
 from pointing.setup.config import Config, as_dict, config_hash, derive, load, section_defaults
@@ -270,6 +271,9 @@ def _finished_run(path: Path, config: Config, calibration: Path) -> Path:
     directory = RunDirectory(path)
     directory.create(config, calibration)
     directory.write_metrics({"finished": True})
+    directory.figures.mkdir()
+    for name in figures.missing(directory.figures):  # drawn, as a finished run has them
+        (directory.figures / name).write_bytes(b"")
     directory.release()
     return path
 

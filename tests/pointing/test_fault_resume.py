@@ -203,3 +203,25 @@ def test_a_fault_in_the_evaluation_lets_the_resume_evaluate_again(tmp_path, monk
     assert main(["run", "--resume", str(run)]) == 0
     assert metrics(run)["finished"] is True and metrics(run)["evaluation"]["n_point"] == 3
     assert "status" not in metrics(run)["evaluation"]
+
+
+def test_a_run_stopped_in_its_evaluation_and_resumed_replays_as_identical(tmp_path, monkeypatch):
+    """The resume from the run's last checkpoint repeats no tick, so the first recording is
+    stitched whole (it used to be cut at the last tick: "the recording ends here")."""
+    import pointing.cli.run_cmd as run_cmd
+    from pointing.cli.main import main
+
+    run = tmp_path / "run"
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_cmd.Evaluation, "run", interrupted)
+    assert main(["run", "--config", str(quick_config(tmp_path)), "--out", str(run)]) == 130
+    assert metrics(run)["evaluation"]["status"] == "stopped"
+    monkeypatch.undo()
+    assert main(["run", "--resume", str(run)]) == 0
+    assert (run / "session-2.mcap").is_file()
+    replayed = pointing("replay", str(run), "--json")
+    assert replayed.returncode == 0, replayed.stdout + replayed.stderr
+    assert json.loads(replayed.stdout)["identical"] is True

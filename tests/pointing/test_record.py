@@ -129,12 +129,30 @@ def test_replay_with_a_changed_learner_setting_says_where_it_matters_and_the_wor
     changed.write_text("[learner.habituation]\ntau = 4.0\n")
     done = pointing("replay", str(run_dir), "--config", str(changed), "--json")
     assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout.splitlines()[-1])
+    result = json.loads(done.stdout)  # stdout is the one JSON document; the prose is on stderr
     assert result["identical"] is False
     assert 0 <= result["settings_matter_at_tick"] <= result["world_runs_out_at_tick"] == result["tick"]
     assert result["channel"] in ("/arm/moves", "/vision/detections", "/demonstrator")
     assert result["expected"] != result["got"]
-    assert "the recorded world runs out at tick" in done.stdout
+    assert "the recorded world runs out at tick" in done.stderr
+
+
+def test_replay_says_which_changed_keys_it_cannot_judge_and_applies_a_changed_input_box(recorded):
+    root, run_dir = recorded
+    vision = root / "vision.toml"
+    vision.write_text("[vision.hand]\nsaturation_min = 0.6\n[safety]\nmax_speed_deg_s = 60.0\n")
+    done = pointing("replay", str(run_dir), "--config", str(vision), "--json")
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["unjudged_keys"] == ["safety.max_speed_deg_s", "vision.hand.saturation_min"]
+    assert "not judged by a replay" in done.stderr and "with the keys above as the session had them" in done.stderr
+    box = root / "box.toml"
+    box.write_text("[learner]\ninput_box_px = [100.0, 50.0, 500.0, 400.0]\n")  # the run measured another
+    done = pointing("replay", str(run_dir), "--config", str(box), "--json")
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["identical"] is False and "unjudged_keys" not in result
+    assert result["settings_matter_at_tick"] is not None
 
 
 def test_a_corrupt_recording_is_refused_in_one_line_naming_it(recorded, tmp_path):

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 def _replayed(run_dir) -> dict:
     done = pointing("replay", str(run_dir), "--json")
     assert done.returncode == 0, done.stderr + done.stdout
-    return json.loads(done.stdout.splitlines()[-1])
+    return json.loads(done.stdout)  # one JSON document, nothing else
 
 
 @pytest.mark.parametrize("backend", ["serial-emu", "can-emu"])

@@ -87,3 +87,26 @@ def test_a_resume_of_a_finished_run_draws_the_figures_a_stop_left_undrawn(tmp_pa
     assert again.returncode == 0, again.stderr
     assert "drew the figures a stop had left undrawn (fig9_excitation.png, pointing_success.png)" in again.stderr
     assert (run / "figures" / "fig9_excitation.png").is_file() and (run / "figures" / "pointing_success.png").is_file()
+
+
+@pytest.mark.slow
+def test_a_busy_live_port_is_refused_naming_the_flag_and_leaves_a_directory_a_new_run_may_use(tmp_path):
+    import socket
+
+    config = tmp_path / "pointing.toml"
+    config.write_text("[learner]\nepisodes = 1\n[evaluation]\nreach_targets = 0\npoint_targets = 0\n"
+                      "[record]\nfigures = false\n")
+    run = tmp_path / "run"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        busy = pointing("run", "--config", str(config), "--live", "--live-port", str(port), "--out", str(run))
+    assert busy.returncode == 2, busy.stderr
+    assert busy.stderr.strip().splitlines()[-1].startswith(f"pointing: error: --live-port: {port}: cannot be served")
+    resumed = pointing("run", "--resume", str(run))
+    assert resumed.returncode == 2 and "never reached its first one" in resumed.stderr
+    assert "start it again: `pointing run --out` this directory" in resumed.stderr
+    again = pointing("run", "--config", str(config), "--out", str(run))
+    assert again.returncode == 0, again.stderr
+    assert (run / "metrics.json").is_file() and not (run / "session-2.mcap").exists()
