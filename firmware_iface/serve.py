@@ -7,6 +7,7 @@ A lab can point its own tools (the ROBOTIS Wizard's SDK, a CANopen monitor) or a
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import threading
@@ -48,14 +49,25 @@ def _wait_for_interrupt() -> None:
 
 
 def _link(target: str, link: Path | None) -> None:
+    """`link` made a symbolic link to `target`. Only a stale link (to a terminal that is gone,
+    as an emulator killed earlier leaves) is replaced: a link to something that exists may be a
+    lab's adapter or another emulator, and is refused (FileExistsError naming it), as is a file."""
     if link is None:
         return
-    if link.is_symlink():
+    if link.is_symlink() and not link.exists():
         link.unlink()
-    elif link.exists():
-        raise FileExistsError(f"{link}: exists and is not a symbolic link; not replacing it")
+    elif link.is_symlink() or link.exists():
+        what = f"a link to {os.readlink(link)}" if link.is_symlink() else "not a symbolic link"
+        raise FileExistsError(errno.EEXIST, f"exists ({what}); not replacing it: remove it or pick another --link",
+                              str(link))
     link.parent.mkdir(parents=True, exist_ok=True)
     os.symlink(target, link)
+
+
+def _unlink_ours(target: str, link: Path | None) -> None:
+    """Remove `link` if it still points at `target`: one replaced since is someone else's."""
+    if link is not None and link.is_symlink() and os.readlink(link) == target:
+        link.unlink()
 
 
 def serve_dynamixel(ids: Sequence[int], link: Path | None) -> int:
@@ -69,8 +81,7 @@ def serve_dynamixel(ids: Sequence[int], link: Path | None) -> int:
         _wait_for_interrupt()
     finally:
         emulator.stop()
-        if link is not None and link.is_symlink():
-            link.unlink()
+        _unlink_ours(emulator.port, link)
     return 0
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import itertools
 import json
+import logging
 import math
 import re
 import time
@@ -56,6 +57,7 @@ class SessionRecorder:
                  backend_time: Callable[[], float], live_port: int | None = None) -> None:
         self.tick = tick
         self.backend_time = backend_time
+        _WriteFailures.watch()
         self.context = foxglove.Context()
         self.path: Path | None = None
         self.segment = 0
@@ -113,19 +115,42 @@ class SessionRecorder:
 
     # --- its life ------------------------------------------------------------------------------
     def flush(self) -> None:
-        """Everything logged so far on disk, frames included (at every checkpoint)."""
+        """Everything logged so far on disk, frames included (at every checkpoint). Raises
+        ConfigError naming the recording when it could not be written (a full disk, a
+        file-size limit): the run stops there, its last checkpoint whole."""
         self.frames.drain()
         if self.writer is not None:
-            self.writer.flush()
+            try:
+                self.writer.flush()
+            except RuntimeError as exc:
+                raise self._unwritable(str(exc)) from None
+        self._check_written()
 
     def close(self) -> None:
         self.frames.close()
-        if self.writer is not None:
-            self.writer.close()
-        if self.server is not None:
-            self.server.stop()
+        try:
+            if self.writer is not None:
+                self.writer.close()
+        except RuntimeError as exc:
+            if _WriteFailures.first is None:  # a failure not yet reported; one that was, was said once
+                raise self._unwritable(str(exc)) from None
+        finally:
+            if self.server is not None:
+                self.server.stop()
+
+    def _check_written(self) -> None:
+        if _WriteFailures.first is not None:
+            raise self._unwritable(_WriteFailures.first)
+
+    def _unwritable(self, reason: str) -> ConfigError:
+        said = next((words for words in ("File too large", "No space left on device") if words in reason),
+                    reason[-120:])
+        return ConfigError(str(self.path), "", f"cannot be written ({said}); make room or raise the file-size "
+                           "limit, then `pointing run --resume` the run: it goes on from its last checkpoint")
 
     def _log(self, topic: str, message: dict[str, Any], log_time: int, tick: int | None = None) -> None:
+        if _WriteFailures.first is not None:
+            self._check_written()
         stamp = {"seq": next(self._seq), "tick": self.tick() if tick is None else tick,
                  "backend_time_s": self.backend_time()}
         self._channels[topic].log({**stamp, **message}, log_time=log_time)
@@ -145,6 +170,32 @@ def _degrees(radians: np.ndarray) -> str:
 def _text(value: str) -> str:
     # Joint names and limit reasons repeat in every message of the trace: quoted once each.
     return json.dumps(str(value))
+
+
+class _WriteFailures(logging.Filter):
+    """Once the MCAP file fails (a full disk, a file-size limit), foxglove's writer logs a line
+    for every message it can no longer write: thousands before the next flush. The first is
+    kept for the recorder to raise as one error naming the file; every such line is dropped."""
+
+    first: str | None = None
+    LOGGERS = ("foxglove.log_sink_set", "foxglove")
+
+    @classmethod
+    def watch(cls) -> None:
+        """Start a session's watch: no failure yet, the filter on foxglove's loggers (once)."""
+        cls.first = None
+        for name in cls.LOGGERS:
+            logger = logging.getLogger(name)
+            if not any(isinstance(f, cls) for f in logger.filters):
+                logger.addFilter(cls())
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if "error logging message" not in text:
+            return True
+        if _WriteFailures.first is None:
+            _WriteFailures.first = text
+        return False
 
 
 def _served(context: foxglove.Context, port: int) -> Any:

@@ -30,11 +30,9 @@ def test_the_emulator_runs_as_its_own_process_behind_a_link(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "emulate", "dynamixel", "--ids", "1-3",
                              "--link", str(link)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        banner = proc.stdout.readline()
+        banner = proc.stdout.readline()  # printed once the link is made
         assert "dynamixel chain [1, 2, 3] on /dev/pts/" in banner, proc.stderr.read()
-        deadline = time.monotonic() + 10
-        while not link.is_symlink() and time.monotonic() < deadline:
-            time.sleep(0.02)
+        assert link.is_symlink()
         client = DynamixelClient(str(link))
         try:
             assert sorted(client.broadcast_ping()) == [1, 2, 3]
@@ -113,3 +111,29 @@ def test_cia402_drives_served_by_another_process_over_udp_multicast():
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
+
+
+def test_a_link_to_something_that_exists_is_refused_and_left_as_it_was(tmp_path):
+    elsewhere = tmp_path / "adapter"
+    elsewhere.write_text("")
+    link = tmp_path / "chain"
+    link.symlink_to(elsewhere)
+    done = subprocess.run([sys.executable, "-m", "pointing.cli", "emulate", "dynamixel", "--link", str(link)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert f"pointing: error: {link}: exists (a link to {elsewhere})" in done.stderr
+    assert link.is_symlink() and os.readlink(link) == str(elsewhere)
+
+
+def test_a_stale_link_an_earlier_emulator_left_is_replaced(tmp_path):
+    link = tmp_path / "chain"
+    link.symlink_to(tmp_path / "gone-pts")
+    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "emulate", "dynamixel", "--link", str(link)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "on /dev/pts/" in proc.stdout.readline(), proc.stderr.read()
+        assert os.readlink(link).startswith("/dev/pts/")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    assert not link.is_symlink()
