@@ -29,6 +29,7 @@ from canopen.objectdictionary import (
 )
 from canopen.sdo.base import SdoBase  # the common base of SdoClient and SdoServer; canopen.sdo does not export it
 
+from . import file_check
 from .errors import Cia402DictionaryError
 
 __all__ = [
@@ -212,6 +213,7 @@ def load(path: str | Path, node_id: int | None = None) -> ObjectDictionary:
                                          f"({type(exc).__name__}: {exc})") from None
     if not len(od):
         raise Cia402DictionaryError(node_id, f"{path}: the file defines no objects")
+    file_check.check(path, od, node_id)
     return od
 
 
