@@ -314,8 +314,8 @@ class Runner:
                 # whatever became of the evaluation, which is recorded as what it was.
                 self.directory.write_metrics(self._metrics(state, started, metrics.unfinished_evaluation(
                     evaluation_method(self.config), exc)))
-                log.warning("%s: the evaluation did not finish; the session's metrics are written without it "
-                            "(evaluate again: pointing evaluate %s)", self.directory.path, self.directory.path)
+                log.warning("%s: the evaluation did not finish; the session's metrics are written without it; "
+                            "`pointing run --resume %s` evaluates it again", self.directory.path, self.directory.path)
                 raise
             result = self._metrics(state, started, evaluation)
             self.directory.write_metrics(result)
