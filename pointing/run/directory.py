@@ -17,6 +17,12 @@ from hal.files import atomic_write_bytes, atomic_write_json, atomic_write_text
 from pointing.setup.config import Config, as_dict, load
 
 
+def deleted(path: Path) -> ConfigError:
+    """The error of a run directory deleted while the run wrote it."""
+    return ConfigError(str(path), "", "was deleted while the run was writing it; the run stops, with nothing "
+                       "left to keep")
+
+
 class RunDirectory:
     CONFIG = "config.toml"
     METRICS = "metrics.json"
@@ -140,7 +146,15 @@ class RunDirectory:
         return data
 
     def write_metrics(self, metrics: dict[str, Any]) -> None:
+        self.check_here()
         atomic_write_json(self.file(self.METRICS), metrics)
+
+    def check_here(self) -> None:
+        """Refuse to write into a run directory deleted while this process holds it (a write
+        would make a new, empty one at the same path and call it the run). Raises ConfigError
+        naming it."""
+        if self._lock is not None and os.fstat(self._lock).st_nlink == 0:
+            raise deleted(self.path)
 
     # --- the event log: append-only JSON lines, cut back to the checkpoint on resume ---------
     def check_events(self, offset: int) -> None:

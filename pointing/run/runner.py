@@ -449,6 +449,7 @@ class Runner:
                           snapshot: dict[str, Any] | None, *, state: RunState | None = None,
                           rng: dict[str, Any] | None = None, motion: Motion | None = None) -> None:
         learner = experiment.learner
+        self.directory.check_here()
         if self.recorder is not None:
             self.recorder.flush()  # what this checkpoint accounts for is in the recording too
         lines = _added(self.lines_before, self._line_counters(robot))

@@ -10,6 +10,7 @@ import cv2
 
 from hal.config_schema import ConfigError
 from hal.types import Frame
+from pointing.run.directory import deleted
 
 QUALITY = 80  # JPEG quality: a view to look at, not data
 
@@ -31,4 +32,6 @@ class ViewFile:
             self._temporary.write_bytes(encoded.tobytes())
             os.replace(self._temporary, self.path)
         except OSError as exc:
+            if not self.path.parent.is_dir():
+                raise deleted(self.path.parent) from None
             raise ConfigError(str(self.path), "", f"cannot write the camera's view: {exc.strerror or exc}") from None

@@ -110,3 +110,23 @@ def test_a_busy_live_port_is_refused_naming_the_flag_and_leaves_a_directory_a_ne
     again = pointing("run", "--config", str(config), "--out", str(run))
     assert again.returncode == 0, again.stderr
     assert (run / "metrics.json").is_file() and not (run / "session-2.mcap").exists()
+
+
+@pytest.mark.slow
+def test_a_run_whose_directory_is_deleted_under_it_stops_naming_it_and_makes_no_new_one(tmp_path):
+    import shutil
+
+    config = tmp_path / "pointing.toml"
+    config.write_text("[learner]\nepisodes = 3\ncheckpoint_every = 20\n[record]\nenabled = false\nfigures = false\n")
+    run = tmp_path / "run"
+    child = _spawn("run", "--config", str(config), "--demonstrator", "person", "--out", str(run))
+    child.expect(r"placement 1\] Put the object")  # the run holds its directory, and waits
+    shutil.rmtree(run)
+    child.sendline("")
+    while child.expect([r"then press Enter\.", pexpect.EOF]) == 0:
+        child.sendline("")
+    child.close()
+    said = child.before.decode(errors="replace")
+    assert child.exitstatus == 2, said
+    assert f"pointing: error: {run}: was deleted while the run was writing it" in said
+    assert not run.exists()
