@@ -41,6 +41,9 @@ _FOOTER_BODY = 20  # summary_start (8), summary_offset_start (8), summary_crc (4
 _CHUNK_FIXED = 40  # a chunk's fields but its compression's name and its data
 _MESSAGE_FIXED = 22  # channel id (2), sequence (4), log and publish time (8 + 8)
 _PIECE = 1 << 20
+# The writer (mcap-rust, under the foxglove SDK) streams a chunk out under this length and
+# writes its real lengths over it when the chunk is done: a killed run's last chunk has it.
+_BEING_WRITTEN = (1 << 64) - 1
 # zstd and lz4 expand at most about 32000:1 and 255:1; our chunks of JSON and JPEG about 7:1.
 # A declared size beyond this is a changed byte, and is refused before anything is allocated.
 _MOST_EXPANSION = 1024
@@ -70,7 +73,7 @@ class Segment:
     session: dict[str, Any]  # its /session message
     messages: list[tuple[str, dict[str, Any]]] = field(default_factory=list)  # (topic, message), as written
     counts: dict[str, int] = field(default_factory=dict)  # messages per topic, images too
-    truncated: bool = False  # it ended without a footer (the run was killed)
+    truncated: bool = False  # cut short without its footer (a killed run): read up to its last whole chunk
     cut: str = ""  # where it ended, when truncated: "cut inside its chunk at byte N", ...
 
     @property
@@ -154,7 +157,7 @@ def _segment(number: int, path: Path) -> Segment:
                 continue
             try:
                 message = json.loads(data)
-            except (ValueError, RecursionError) as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+            except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
                 raise ConfigError(source, topic, f"holds a message that is not JSON ({type(exc).__name__}: "
                                                  f"{exc})") from None
             if not isinstance(message, dict):
@@ -213,6 +216,7 @@ class _Scan:
         self.summary_at = 0  # where the summary begins, once there
         self.closed = False  # it ends in the closing magic: a record that runs past its end is corruption
         self.channels: dict[int, str] = {}
+        self._zeros: int | None = None  # where the zeros at its end begin, once asked
 
     def corrupt(self, what: str, start: int, why: str) -> ConfigError:
         return ConfigError(self.source, "", f"{what} at byte {start}: corrupt ({why})")
@@ -250,8 +254,8 @@ class _Scan:
             opcode, length = struct.unpack("<BQ", self.take(_RECORD_HEAD))
             name = _name(opcode)
             if name == "record" and opcode < _PRIVATE:
-                if opcode == 0 and not self.closed and self.zeros_to_the_end():
-                    self.cut(f"zeros from byte {start} to its end, never written")
+                if not self.closed and self.zeros_from() <= start:
+                    self.cut(f"zeros from byte {self.zeros_from()} to its end, never written")
                     return
                 raise self.corrupt("record", start, f"opcode 0x{opcode:02x} is no MCAP record's")
             if phase == "header" and opcode != Opcode.HEADER:
@@ -260,27 +264,33 @@ class _Scan:
             if length > end - self.at:
                 self.overrun(phase, opcode, start, length, end)
                 return
-            body = self.take(length)
-            if opcode == Opcode.FOOTER:
-                self.footer(phase, start, body, summary_before)
-                return
-            if phase == "header":
-                _parse_at(self, rec.Header.read, body, name, start)
-                phase = "data"
-            elif phase == "data":
-                if opcode == Opcode.DATA_END:
-                    self.data_end(start, body, crc_before)
-                    phase, self.summary_crc, self.summary_at = "summary", 0, self.at
-                else:
-                    yield from self.data_record(opcode, name, start, body)
-            elif opcode in _SUMMARY_RECORDS:
-                _parse_at(self, _SUMMARY_RECORDS[opcode], body, name, start)
-            elif opcode < _PRIVATE:
-                raise self.corrupt(name, start, "in the summary, after the data section's end")
+            try:
+                body = self.take(length)
+                if opcode == Opcode.FOOTER:
+                    self.footer(phase, start, body, summary_before)
+                    return
+                if phase == "header":
+                    _parse_at(self, rec.Header.read, body, name, start)
+                    phase = "data"
+                elif phase == "data":
+                    if opcode == Opcode.DATA_END:
+                        self.data_end(start, body, crc_before)
+                        phase, self.summary_crc, self.summary_at = "summary", 0, self.at
+                    else:
+                        yield from self.data_record(opcode, name, start, body)
+                elif opcode in _SUMMARY_RECORDS:
+                    _parse_at(self, _SUMMARY_RECORDS[opcode], body, name, start)
+                elif opcode < _PRIVATE:
+                    raise self.corrupt(name, start, "in the summary, after the data section's end")
+            except ConfigError:
+                if self.closed or self.zeros_from() >= self.at:
+                    raise
+                self.cut(f"zeros from byte {self.zeros_from()} to its end, never written")
+                return  # the record the zeros begin in was never written whole
 
     def start(self) -> None:
         if self.size == 0:
-            raise ConfigError(self.source, "", "is empty: not an MCAP file (bad magic)")
+            raise ConfigError(self.source, "", "is empty (0 bytes): not an MCAP file")
         head = self.take(min(len(MAGIC), self.size))
         if head != MAGIC[:len(head)]:
             raise ConfigError(self.source, "", "not an MCAP file (bad magic)")
@@ -291,26 +301,30 @@ class _Scan:
             self.closed = self.handle.read(len(MAGIC)) == MAGIC
             self.handle.seek(len(MAGIC))
 
-    def zeros_to_the_end(self) -> bool:
-        """Whether every byte from the record just begun on is zero (the file's tail was never
-        written: a crash of the machine, not of the run). Leaves the file where it was."""
-        back = self.at
-        self.handle.seek(back - _RECORD_HEAD)
-        try:
-            while piece := self.handle.read(_PIECE):
-                if piece.count(0) != len(piece):
-                    return False
-            return True
-        finally:
+    def zeros_from(self) -> int:
+        """Where the zeros the file ends in begin (its size if it ends in none): a machine that
+        crashed can leave the end of a file as zeros, the data never written. Leaves the file
+        where it was; asked at most once, reading back no further than the zeros go."""
+        if self._zeros is None:
+            back, self._zeros = self.handle.tell(), self.size
+            while self._zeros > 0:
+                piece_at = max(0, self._zeros - _PIECE)
+                self.handle.seek(piece_at)
+                piece = self.handle.read(self._zeros - piece_at)
+                kept = len(piece.rstrip(b"\0"))
+                self._zeros = piece_at + kept
+                if kept:
+                    break
             self.handle.seek(back)
+        return self._zeros
 
     def overrun(self, phase: str, opcode: int, start: int, length: int, end: int) -> None:
         """A record of LENGTH that runs past END: the cut of a killed run, or corruption."""
         name = _name(opcode)
         if self.closed:
-            raise self.corrupt(name, start, f"its {length} bytes run past the end of the file at byte {end}")
-        if opcode == Opcode.CHUNK:
-            # A chunk is written whole with its length: what of it got to the disk must agree with it.
+            raise self.corrupt(name, start, f"its {length} bytes run past byte {end}, where its closing magic is")
+        if opcode == Opcode.CHUNK and length != _BEING_WRITTEN:
+            # A chunk whose length was written is whole: what of it got to the disk must agree with it.
             head = self.take(min(end - self.at, _CHUNK_FIXED + 64))
             if len(head) >= 32:
                 named = struct.unpack_from("<I", head, 28)[0]
@@ -354,7 +368,8 @@ class _Scan:
         data = memoryview(body)[_CHUNK_FIXED + named:]
         if length != len(data):
             raise _Corrupt(f"declares {length} bytes of data, its record holds {len(data)}")
-        yield from self.records(_decompressed(compression, data, size, crc))
+        # Its messages only once all of it has been read: a chunk is kept whole or not at all.
+        yield from list(self.records(_decompressed(compression, data, size, crc)))
 
     def records(self, data: bytes) -> Iterator[tuple[str, bytes]]:
         """The schemas, channels and messages of a chunk's uncompressed DATA."""
@@ -451,8 +466,10 @@ def _decompressed(compression: str, data: memoryview, size: int, crc: int) -> by
             raise _Corrupt(f"lz4: {exc}") from None
     else:
         raise _Corrupt(f"compression {compression!r}, none of MCAP's")
-    if len(out) != size:
-        raise _Corrupt(f"{'more than' if len(out) > size else len(out)} bytes uncompressed where it declares {size}")
+    if len(out) > size:
+        raise _Corrupt(f"more bytes uncompressed than the {size} it declares")
+    if len(out) < size:
+        raise _Corrupt(f"{len(out)} bytes uncompressed where it declares {size}")
     if crc and zlib.crc32(out) != crc:
         raise _Corrupt(f"crc validation failed, expected: {crc:#010x}, calculated: {zlib.crc32(out):#010x}")
     return out
