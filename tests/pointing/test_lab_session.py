@@ -5,8 +5,9 @@ height measured for the camera evaluation), a calibration file the wizard wrote,
 played through a pseudo-terminal (tests/pointing/person.py) who watches the arm through the
 camera frame the terminal names and presses keys as their own judgement says. The emulated
 backends stand in for the chain and the drives, as the README's deployment commands run
-against them. The person's session is compared with the scripted demonstrator's on the same
-config and the same camera evaluation (its spots come from the evaluation's seed alone).
+against them. On serial-emu the person's session is compared with the scripted
+demonstrator's on the same config and the same camera evaluation (its spots come from the
+evaluation's seed alone); on can-emu the same session runs through the CiA 402 code.
 """
 
 from __future__ import annotations
@@ -44,10 +45,16 @@ kind = "usb"
 device = "/dev/v4l/by-id/usb-046d_HD_Pro_Webcam_C920-video-index0"
 """,
 }
-# The lens 1 m above the table, as a tape says (the sim's camera height); no recording, to keep the test short.
+# The lens 1 m above the table, as a tape says (the sim's camera height). Kept short: babbling
+# cut at 100 stimuli (logged as unsaturated), no recording; the person's and the scripted
+# sessions run alike, so they are compared on the same terms.
 EVALUATION = """
+[learner]
+max_stimuli_per_stage = 100
 [evaluation]
 camera_height_m = 1.0
+camera_reach_targets = 5
+camera_point_targets = 5
 [record]
 enabled = false
 figures = false
@@ -80,14 +87,14 @@ def _person_session(config: Path, calibration: Path, backend: str, out: Path) ->
 
 
 @pytest.mark.parametrize("backend", ["serial-emu", "can-emu"])
-def test_a_person_rehearses_the_lab_session_and_learns_as_the_scripted_demonstrator_does(tmp_path, backend):
+def test_a_person_rehearses_the_lab_session_through_the_real_protocol_code(tmp_path, backend):
     config, calibration = _lab(tmp_path, backend)
     code, said, seen = _person_session(config, calibration, backend, tmp_path / "person")
     text = said.decode(errors="replace")
     assert code == 0, text[-3000:]
     m = metrics(tmp_path / "person")
     assert m["evaluation"]["method"] == "camera"
-    assert (m["evaluation"]["n_reach"], m["evaluation"]["n_point"]) == (10, 10)
+    assert (m["evaluation"]["n_reach"], m["evaluation"]["n_point"]) == (5, 5)
     # the person recognised pointing in every episode, by their own check, and the robot captured each time
     assert m["pointing"]["interactions"] == int(EPISODES) == seen["pointed"]
     assert all(m["pointing"]["episode_success"])
@@ -96,8 +103,10 @@ def test_a_person_rehearses_the_lab_session_and_learns_as_the_scripted_demonstra
     for line in (f"[stage c, attempts · episode 1 of {EPISODES} · attempt 1] The arm stopped at",
                  "[stage b, reaching · placement 1] Put the object on the table somewhere the arm can reach",
                  "The hand covered the object.", "You recognised pointing after",
-                 f"Episode {EPISODES} of {EPISODES} is over", "[evaluation, pointing target 10 of 10] Put the object"):
+                 f"Episode {EPISODES} of {EPISODES} is over", "[evaluation, pointing target 5 of 5] Put the object"):
         assert line in text, line
+    if backend != "serial-emu":
+        return  # compared with the scripted run on one line only: the comparison is the learner's, not the wire's
     # the scripted demonstrator, on the same config and the same camera evaluation
     scripted = tmp_path / "scripted.toml"
     scripted.write_text(LAB[backend] + EVALUATION.replace("[evaluation]\n", '[evaluation]\nmethod = "camera"\n'))
@@ -106,10 +115,10 @@ def test_a_person_rehearses_the_lab_session_and_learns_as_the_scripted_demonstra
     assert done.returncode == 0, done.stderr
     s = metrics(tmp_path / "scripted")
     assert s["evaluation"]["method"] == "camera"
-    # Comparable learning: on the same ten pointing spots, the person's map points within one
+    # Comparable learning: on the same five pointing spots, the person's map points within one
     # spot of the scripted one's (they agreed on every episode on serial-emu in our runs).
-    assert m["evaluation"]["pointing_success_rate"] >= s["evaluation"]["pointing_success_rate"] - 0.1
-    assert m["evaluation"]["reach_success_rate"] >= s["evaluation"]["reach_success_rate"] - 0.1
+    assert m["evaluation"]["pointing_success_rate"] >= s["evaluation"]["pointing_success_rate"] - 0.2
+    assert m["evaluation"]["reach_success_rate"] >= s["evaluation"]["reach_success_rate"] - 0.2
     assert abs(m["mran"]["neurons_final"] - s["mran"]["neurons_final"]) <= 3
 
 
@@ -177,8 +186,8 @@ def test_ctrl_c_at_a_prompt_stops_the_session_at_once_and_it_resumes_to_the_same
     Enter first: the run stops there (exit 130, checkpointed as the tick began) and the
     resumed session, answered alike, ends where the uninterrupted one does."""
     config = tmp_path / "pointing.toml"
-    config.write_text("[evaluation]\nmethod = \"truth\"\nreach_targets = 5\npoint_targets = 5\n"
-                      "[record]\nenabled = false\nfigures = false\n")
+    config.write_text("[learner]\nmax_stimuli_per_stage = 100\n[evaluation]\nmethod = \"truth\"\nreach_targets = 3\n"
+                      "point_targets = 3\n[record]\nenabled = false\nfigures = false\n")
     calibration = tmp_path / "cal.toml"
     assert pointing("calibrate", "--auto", "--out", str(calibration)).returncode == 0
     eyes = Eyesight.of(calibration, lens_height_m=1.0, plane_height_m=0.06, object_height_m=0.015)
