@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,8 @@ from pointing.run.directory import RunDirectory
 from pointing.sweep import report
 from pointing.sweep import task as one
 from pointing.sweep.engines import engine
-from pointing.sweep.plan import SweptConfig, parse_seeds, swept_configs, tasks
+from pointing.sweep.plan import STOP, SweptConfig, fix, parse_seeds, swept_configs, tasks
+from pointing.sweep.stop import Stop
 
 # Progress and failures go to stderr; the table, what a script may keep, to stdout.
 console = Console(stderr=True)
@@ -25,6 +27,18 @@ log = logging.getLogger("pointing.sweep")
 
 
 def main(args: argparse.Namespace) -> int:
+    """`pointing sweep`: 0 when every run finished, 1 when some failed (one line each, and
+    one at the end), 128 + the signal's number when SIGINT, SIGTERM or SIGHUP stopped it.
+
+    A stop starts no further run, passes the signal to each run under way (it checkpoints
+    and ends, and the same command resumes it), waits for them and keeps in sweep.json every
+    run that finished; a second signal while they stop changes nothing. `--jobs` lies in
+    [1, the machine's cores (os.cpu_count())]: more runs at once than cores only slow each
+    other down, so more is refused, not clamped. The sweep holds a lock on `--out` for its
+    life, so a second sweep there is refused, naming the holder.
+
+    Raises ConfigError (exit 2) for a flag, config or sweep.json that cannot be used, or an
+    `--out` another sweep holds; OSError when `--out` cannot be written."""
     if args.report is not None:
         _check_alone(args)
         doc = report.read(args.report)
@@ -35,20 +49,35 @@ def main(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     RunDirectory.check_new(args.out, "--out")
     configs = swept_configs(args.config)
+    args.out.mkdir(parents=True, exist_ok=True)
+    # RunDirectory's lock: the same OS lock on the folder, the same one line naming its holder.
+    holder = RunDirectory(args.out)
+    holder.acquire("--out")
+    try:
+        return _sweep(args, configs, seeds)
+    finally:
+        one.clear_stop(args.out / STOP)
+        holder.release()
+
+
+def _sweep(args: argparse.Namespace, configs: list[SweptConfig], seeds: list[int]) -> int:
+    one.clear_stop(args.out / STOP)
+    fix(configs, args.out)
     planned = tasks(configs, seeds, args.out)
+    # A signal before the runs start raises as anywhere: nothing is under way, nothing written.
     before = {t: one.earlier(t) for t in planned}
     runs = [r for r in before.values() if r is not None]
     pending = [t for t, r in before.items() if r is None]
-    try:
+    with Stop() as stop:  # from here until sweep.json is written a signal is noted, acted on where the runs allow
         with engine(args.engine, args.jobs, args.scheduler) as runner:
-            _make(runner.results(pending), runner.slots, len(planned), runs, configs, seeds, args.out)
-    except KeyboardInterrupt as stop:
-        report.write(args.out, report.document(configs, seeds, runs))
-        console.print(f"pointing: stopped by {signals.named(stop)}; the runs under way checkpointed; the same "
-                      "command continues the sweep", soft_wrap=True)
-        return signals.exit_code(stop)
-    doc = report.document(configs, seeds, runs)
-    path = report.write(args.out, doc)
+            _make(runner.results(pending, stop), runner.slots, len(planned), runs, configs, seeds, args.out, stop)
+        doc = report.document(configs, seeds, runs)
+        path = report.write(args.out, doc)
+    stopped = stop.interrupt()
+    if stopped is not None:
+        console.print(f"pointing: stopped by {signals.named(stopped)}; the runs under way checkpointed; the same "
+                      "command continues the sweep", soft_wrap=True, markup=False, highlight=False)
+        return signals.exit_code(stopped)
     out.print(report.table(doc))
     out.print(f"sweep: {path}   picture: {report.picture(doc, args.out)}")
     failed = [r for r in runs if r["status"] == "failed"]
@@ -59,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _make(results: Any, slots: int, total: int, runs: list[dict[str, Any]], configs: list[SweptConfig],
-          seeds: list[int], out_dir: Path) -> None:
+          seeds: list[int], out_dir: Path, stop: Stop) -> None:
     """Collect the records as runs end, saying each failure at once and keeping sweep.json
     current, so a sweep stopped in the middle still has what it made."""
     skipped = len(runs)
@@ -75,6 +104,10 @@ def _make(results: Any, slots: int, total: int, runs: list[dict[str, Any]], conf
             if result["status"] == "failed":
                 _say_failed(progress.console, result)
         for result in results:
+            if stop.signum is not None and result["status"] == "failed":
+                # Most likely the stop's own doing (a run told to stop ends unfinished), and
+                # not a failure to list: the same command continues the run, or tries it again.
+                continue
             runs.append(result)
             show()
             where = f"{result['config']} seed {result['seed']}"
@@ -116,8 +149,10 @@ def _check_flags(args: argparse.Namespace) -> None:
         raise ConfigError("--seeds", "", "is needed, e.g. --seeds 0-31 (or --report DIR alone, to redraw a sweep)")
     if args.out is None:
         raise ConfigError("--out", "", "is needed: the folder the sweep's runs and sweep.json go to")
-    if args.jobs is not None and args.jobs < 1:
-        raise ConfigError("--jobs", str(args.jobs), "must be at least 1")
+    cores = os.cpu_count() or 1
+    if args.jobs is not None and not 1 <= args.jobs <= cores:
+        raise ConfigError("--jobs", str(args.jobs), f"must lie in [1, {cores}]: at most one run per core of this "
+                                                    "machine (more at once only slow each other down)")
     if args.scheduler is not None and args.engine != "dask":
         raise ConfigError("--scheduler", args.scheduler, "only with --engine dask")
     if args.scheduler is not None and args.jobs is not None:

@@ -1,21 +1,27 @@
 """Where a sweep's runs are made: processes on this machine, or Dask workers.
 
 An engine hands out tasks and yields each run's record as it ends, in the order they end; a
-run that fails is a record too, so one bad run never stops the others.
+run that fails is a record too, so one bad run never stops the others. Once the sweep's
+`Stop` has noted a signal, no run starts, the runs under way are told, and the records of
+those that end still come: the iterator ends when the last run under way has ended.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
+import selectors
+import signal
+import threading
+from collections import deque
 from collections.abc import Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from types import TracebackType
 from typing import Any, Protocol
 
-from hal.config_schema import ConfigError, shorten
+from hal.config_schema import ConfigError
 from pointing.sweep import task as one
 from pointing.sweep.plan import Task
+from pointing.sweep.stop import Stop
 
 CLUSTER_EXTRA = "pip install 'pointing-stack[cluster]'"
 
@@ -28,54 +34,70 @@ class Engine(Protocol):
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
                  tb: TracebackType | None) -> None: ...
 
-    def results(self, tasks: list[Task]) -> Iterator[dict[str, Any]]: ...
+    def results(self, tasks: list[Task], stop: Stop) -> Iterator[dict[str, Any]]: ...
 
 
 def _failed(task: Task, exc: BaseException) -> dict[str, Any]:
-    return one.record(task, "failed", error=shorten(f"the run's worker failed: {type(exc).__name__}: {exc}"))
+    return one.lost(task, f"the run's worker failed: {type(exc).__name__}: {exc}")
 
 
 class Local:
-    """A process pool. Each run gets a fresh process (one task per child): nothing one run
-    leaves in a process (PyBullet's, OpenCV's or matplotlib's global state) can reach the
-    next, so a run is the run made alone. spawn: forking the sweep would copy its threads
-    (rich's progress refresher) into the children, and forkserver's children belong to the
-    fork server, which outlives a killed sweep while they run, so they could not be told
-    that it died."""
+    """A process per run (`task.Started`), at most `slots` at a time, started only when one
+    is free: a run waits in the sweep, not in a pool's queue, so a stop leaves nothing queued
+    elsewhere to start. A fresh process: nothing one run leaves in a process (PyBullet's,
+    OpenCV's or matplotlib's global state) can reach the next, so a run is the run made
+    alone; it asks Linux for SIGTERM when the sweep dies (`task.die_with_parent`)."""
 
     def __init__(self, jobs: int | None) -> None:
         self.slots = jobs or os.cpu_count() or 1
-        self._pool: ProcessPoolExecutor | None = None
+        self._running: list[one.Started] = []
 
     def __enter__(self) -> Local:
         return self
 
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
                  tb: TracebackType | None) -> None:
-        if self._pool is not None:
-            # Ctrl-C reached the runs too: they checkpoint and end; queued ones never start.
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        # Runs are left here only when the sweep itself failed: they stop as a kill of the
+        # sweep would stop them, and are waited for, so that none writes on unseen.
+        while self._running:
+            self._running.pop().end()
 
-    def results(self, tasks: list[Task]) -> Iterator[dict[str, Any]]:
-        if not tasks:
-            return
-        self._pool = ProcessPoolExecutor(max_workers=min(self.slots, len(tasks)),
-                                         mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=one.die_with_parent, initargs=(os.getpid(),),
-                                         max_tasks_per_child=1)
-        futures: dict[Future[dict[str, Any]], Task] = {self._pool.submit(one.run, t): t for t in tasks}
-        for future in as_completed(futures):
-            try:
-                yield future.result()
-            except Exception as exc:  # noqa: BLE001 - a dead worker (BrokenProcessPool) is that run's failure
-                yield _failed(futures[future], exc)
+    def results(self, tasks: list[Task], stop: Stop) -> Iterator[dict[str, Any]]:
+        queue = deque(tasks)
+        told = False
+        while self._running or (queue and stop.signum is None):
+            while queue and stop.signum is None and len(self._running) < self.slots:
+                task = queue.popleft()
+                try:
+                    self._running.append(one.Started(task))
+                except OSError as exc:
+                    yield one.unwritable(task, exc)
+            if stop.signum is not None and not told:
+                for started in self._running:
+                    started.tell(stop.signum)
+                told = True
+            if not self._running:
+                continue
+            with selectors.DefaultSelector() as selector:
+                selector.register(stop, selectors.EVENT_READ)
+                for started in self._running:
+                    selector.register(started, selectors.EVENT_READ, started)
+                ready = [key.data for key, _ in selector.select()]
+            for started in ready:
+                if started is None:
+                    stop.clear()
+                elif started.read():
+                    self._running.remove(started)
+                    yield started.record()
 
 
 class Dask:
     """`distributed`: a LocalCluster of `jobs` single-threaded worker processes, or the
     scheduler at `scheduler` (a lab's cluster, e.g. started by dask-jobqueue). Each run is a
     process of its own started by the worker (`task.run_isolated`), since Dask runs tasks
-    on threads and the runner's signal handlers need a main thread."""
+    on threads and the runner's signal handlers need a main thread. A stop reaches the runs
+    through the run folders, which a cluster's workers share with the sweep: a process on
+    another machine cannot be sent a signal."""
 
     def __init__(self, jobs: int | None, scheduler: str | None) -> None:
         try:
@@ -93,8 +115,9 @@ class Dask:
         d = self._distributed
         if self.scheduler is None:
             # No dashboard: its port would clash with any other Dask user of the machine.
-            self._cluster = d.LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                           dashboard_address=None)
+            with _workers_ignore_ctrl_c():
+                self._cluster = d.LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
+                                               dashboard_address=None)
             self._client = d.Client(self._cluster)
         else:
             try:
@@ -111,17 +134,56 @@ class Dask:
         if self._cluster is not None:
             self._cluster.close()
 
-    def results(self, tasks: list[Task]) -> Iterator[dict[str, Any]]:
-        if not tasks:
+    def results(self, tasks: list[Task], stop: Stop) -> Iterator[dict[str, Any]]:
+        if not tasks or stop.signum is not None:
             return
         # pure=False: a run is not a cacheable value of its arguments (a resumed run differs).
         futures = self._client.map(one.run_isolated, tasks, pure=False, key=[_key(t) for t in tasks])
         owner = dict(zip([f.key for f in futures], tasks))
-        for future in self._distributed.as_completed(futures):
+        pending = set(futures)
+        told = False
+        while pending:
+            if stop.signum is not None and not told:
+                # Through the run folders the workers share: a queued task then ends without
+                # starting its run, and one under way tells its run (`task.run_isolated`).
+                one.stop_runs(tasks[0], stop.signum)
+                told = True
             try:
-                yield future.result()
-            except Exception as exc:  # noqa: BLE001 - a lost worker is that run's failure
-                yield _failed(owner[future.key], exc)
+                done, pending = self._distributed.wait(pending, timeout=one.POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                if told and not self._client.nthreads():
+                    # A Ctrl-C at the terminal reaches a LocalCluster's worker processes too,
+                    # and they end: no task will run, and their runs were told by their end.
+                    break
+                continue  # to look at the stop again: a signal only notes itself
+            for future in done:
+                try:
+                    result = future.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker is that run's failure
+                    result = _failed(owner[future.key], exc)
+                if result is not None:
+                    yield result
+        for future in pending:  # given up on: a run may still have finished before its worker ended
+            judged = one.lost(owner[future.key], "its worker ended")
+            if judged["status"] != "failed":
+                yield judged
+
+
+@contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """SIGINT ignored while the LocalCluster spawns its workers, which keep that through exec:
+    a Ctrl-C at the terminal reaches the whole process group, and workers ended by it would
+    print their tracebacks on the sweep's terminal and take their runs' records with them.
+    The sweep tells the runs itself (each run takes Ctrl-C back, `task._main`). A Ctrl-C in
+    these few seconds is lost; the next one stops the sweep."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _key(task: Task) -> str:
@@ -130,6 +192,7 @@ def _key(task: Task) -> str:
 
 
 def engine(name: str, jobs: int | None, scheduler: str | None) -> Engine:
+    """The engine `--engine` names. Raises ConfigError for Dask without its extra."""
     if name == "dask":
         return Dask(jobs, scheduler)
     return Local(jobs)

@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import argparse
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import tomli_w
+
 from hal.config_schema import ConfigError
+from hal.files import atomic_write_text
 from pointing.cli.flags import int_of
-from pointing.setup.config import Config, config_hash, load
+from pointing.setup.config import Config, as_dict, config_hash, load
 
 DEFAULTS = "defaults"  # `--config defaults`: the built-in defaults, as `pointing run` without --config
+FIXED = "config.toml"  # DIR/<label>/config.toml: the config every run of that label is started with
+STOP = ".stop"  # DIR/.stop: a stopped sweep's word to its runs on other machines (the Dask engine)
+_HEADER = "# The resolved configuration this sweep's runs are started with, as the sweep read it when it started.\n"
 MAX_SEEDS = 10_000  # far past any study; a typo such as 0-4000000000 is refused, not started
 _PART = re.compile(r"^([0-9]+)(?:-([0-9]+))?$")
 _seed = int_of(lambda: Config, "seed")  # the bounds `--seed` and `seed = ...` allow, from the schema
@@ -52,6 +58,8 @@ class SweptConfig:
     path: Path | None
     label: str  # stem plus a short hash: two files both called pointing.toml do not share runs
     config_hash: str
+    # The TOML the runs get, resolved from the one reading of the file that the hash is of.
+    resolved: str = field(compare=False, repr=False)
 
     @property
     def shown(self) -> str:
@@ -63,26 +71,44 @@ class Task:
     """One run of the sweep; plain values only, so it travels to a process or a cluster."""
 
     label: str
-    config: str | None
+    config: str  # the sweep's fixed copy (FIXED), never the file the user may be editing
     seed: int
     run_dir: str
     log: str
+    stop_file: str
 
 
 def swept_configs(paths: list[Path] | None) -> list[SweptConfig]:
-    """Each config loaded once here, so a bad file is refused before any run starts."""
+    """Each config read and resolved once here, so a bad file is refused before any run starts,
+    and what is hashed is what the runs get (`fix`), whatever happens to the file later.
+
+    Raises ConfigError naming the file (and its field) that cannot be a config, or the second
+    of two that are the same configuration."""
     chosen: list[Path | None] = [None if str(p) == DEFAULTS else p for p in paths] if paths else [None]
     configs: list[SweptConfig] = []
     for path in chosen:
-        digest = config_hash(load(path))
+        config = load(path)
+        digest = config_hash(config)
         stem = DEFAULTS if path is None else (path.stem or "config")
         twin = next((c for c in configs if c.config_hash == digest), None)
         if twin is not None:
             # The same config twice would only make copies of the same runs.
             raise ConfigError("--config", str(path or DEFAULTS), f"is the same configuration as {twin.shown}; "
                                                                   "give each configuration once")
-        configs.append(SweptConfig(path, f"{stem}-{digest[:8]}", digest))
+        configs.append(SweptConfig(path, f"{stem}-{digest[:8]}", digest, _HEADER + tomli_w.dumps(as_dict(config))))
     return configs
+
+
+def fix(configs: list[SweptConfig], out: Path) -> None:
+    """Write each config as the sweep read it to DIR/<label>/config.toml (atomically), the file
+    its runs are started with: a file edited while the sweep runs cannot give one label runs
+    of two configs. The defaults too, which an edited or upgraded build could move. Written
+    anew by every sweep on DIR (under its lock): the runs it finds made are judged against
+    it, and a run resumes with the config.toml of its own directory.
+
+    Raises OSError when DIR cannot be written."""
+    for c in configs:
+        atomic_write_text(out / c.label / FIXED, c.resolved)
 
 
 def tasks(configs: list[SweptConfig], seeds: list[int], out: Path) -> list[Task]:
@@ -90,7 +116,7 @@ def tasks(configs: list[SweptConfig], seeds: list[int], out: Path) -> list[Task]
     paths: a cluster's workers do not start where the sweep was started."""
     root = out.resolve()
     return [
-        Task(label=c.label, config=None if c.path is None else str(c.path.resolve()), seed=seed,
-             run_dir=str(root / c.label / f"seed-{seed}"), log=str(root / c.label / f"seed-{seed}.log"))
+        Task(label=c.label, config=str(root / c.label / FIXED), seed=seed, run_dir=str(root / c.label / f"seed-{seed}"),
+             log=str(root / c.label / f"seed-{seed}.log"), stop_file=str(root / STOP))
         for c in configs for seed in seeds
     ]

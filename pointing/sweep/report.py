@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import io
 import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NoReturn
 
 from rich.table import Table
+from rich.text import Text
 
 from hal.config_schema import ConfigError, Strict, validate
 from hal.files import atomic_write_bytes, atomic_write_json
@@ -19,6 +21,9 @@ FILE = "sweep.json"
 PICTURE = "sweep.png"
 VERSION = 1
 MAX_BYTES = 64 << 20  # a record is a few hundred bytes; a sweep of 10,000 runs stays far below
+# No measure comes near it (rates, pixels, neurons, iterations), and the picture's axes
+# overflow a float's range not far past it.
+MAX_MAGNITUDE = 1e300
 
 
 class RunRecord(Strict):
@@ -95,7 +100,10 @@ def write(out: Path, doc: dict[str, Any]) -> Path:
 
 
 def read(out: Path) -> dict[str, Any]:
-    """A sweep.json, refused with one line naming it and what is wrong when it is not one."""
+    """A sweep.json, refused with one line naming it and what is wrong when it is not one:
+    not a sweep's JSON, not of its schema, or of it but not what `document` writes (`check`).
+
+    Raises ConfigError naming the file and, where there is one, the field."""
     path = out / FILE
     source = str(path)
     if not path.is_file():
@@ -108,7 +116,106 @@ def read(out: Path) -> dict[str, Any]:
         raise ConfigError(source, "", f"is not a sweep's JSON ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise ConfigError(source, "", f"is not a sweep (a JSON {type(data).__name__}, expected an object)")
-    return validate(SweepFile, data, source).model_dump(mode="json")
+    doc = validate(SweepFile, data, source).model_dump(mode="json")
+    check(doc, source)
+    return doc
+
+
+def check(doc: dict[str, Any], source: str) -> None:
+    """What the table and the picture rely on, and the counts that must agree with the runs:
+    a document of the schema that `document` could not have written (edited by hand, or cut
+    and pasted from two sweeps) is refused, naming the first field that disagrees, instead
+    of being drawn wrong or not at all. The spreads' values themselves are not recomputed:
+    an older build's bootstrap or targets gave them, and the table shows them as written.
+
+    Raises ConfigError(source, field, what is wrong)."""
+
+    def refuse(key: str, problem: str) -> NoReturn:
+        raise ConfigError(source, key, problem)
+
+    seeds, labels = doc["seeds"], [c["label"] for c in doc["configs"]]
+    if not seeds:
+        refuse("seeds", "is empty; a sweep has at least one seed")
+    if not labels:
+        refuse("configs", "is empty; a sweep has at least one config")
+    for key, values, what, field in (("seeds", seeds, "seed", ""), ("configs", labels, "label", ".label")):
+        twice = _first_repeat(values)
+        if twice is not None:
+            refuse(f"{key}[{twice}]{field}", f"{what} {values[twice]!r} is listed twice")
+    _same_keys(refuse, "aggregate", doc["aggregate"], labels, "config")
+    known_seeds = set(seeds)
+    by_label: dict[str, list[dict[str, Any]]] = {label: [] for label in labels}
+    seen: set[tuple[str, int]] = set()
+    for i, run in enumerate(doc["runs"]):
+        where = f"runs[{i}]"
+        if run["config"] not in by_label:
+            refuse(f"{where}.config", f"{run['config']!r} is none of the labels in configs")
+        if run["seed"] not in known_seeds:
+            refuse(f"{where}.seed", f"{run['seed']} is none of the sweep's seeds")
+        if (run["config"], run["seed"]) in seen:
+            refuse(where, f"{run['config']} seed {run['seed']} is listed twice")
+        seen.add((run["config"], run["seed"]))
+        by_label[run["config"]].append(run)
+        if (run["measures"] is None) != (run["status"] == "failed"):
+            refuse(f"{where}.measures", f"is {'null' if run['measures'] is None else 'given'} for a run whose "
+                                        f"status is {run['status']!r} (only a failed run has none)")
+        if run["measures"] is not None:
+            _same_keys(refuse, f"{where}.measures", run["measures"], MEASURES, "measure")
+            _drawable(refuse, f"{where}.measures", run["measures"])
+    for label, runs in by_label.items():
+        _check_aggregate(refuse, f"aggregate.{label}", doc["aggregate"][label], runs)
+
+
+Refuse = Callable[[str, str], NoReturn]
+
+
+def _check_aggregate(refuse: Refuse, where: str, a: dict[str, Any], runs: list[dict[str, Any]]) -> None:
+    finished = [r["measures"] for r in runs if r["measures"] is not None]
+    for key, count in (("runs", len(runs)), ("finished", len(finished)), ("failed", len(runs) - len(finished))):
+        if a[key] != count:
+            refuse(f"{where}.{key}", f"= {a[key]}, but the config's runs say {count}")
+    _same_keys(refuse, f"{where}.measures", a["measures"], MEASURES, "measure")
+    for name, spread in a["measures"].items():
+        n = sum(m[name] is not None for m in finished)
+        here = f"{where}.measures.{name}"
+        if spread["n"] != n:
+            refuse(f"{here}.n", f"= {spread['n']}, but {n} of the config's finished runs give this measure")
+        for key in ("mean", "min", "max", "ci95"):
+            if (spread[key] is None) != (n == 0):
+                refuse(f"{here}.{key}", f"is {'null' if spread[key] is None else 'given'} with n = {n}")
+        _drawable(refuse, here, {k: v for k, v in spread.items() if k != "n"})
+    _same_keys(refuse, f"{where}.targets", a["targets"], [t.measure for t in TARGETS], "target's measure")
+    for name, share in a["targets"].items():
+        here = f"{where}.targets.{name}"
+        if share["of"] != len(finished):
+            refuse(f"{here}.of", f"= {share['of']}, but {len(finished)} of the config's runs finished")
+        if not 0 <= share["met"] <= share["of"]:
+            refuse(f"{here}.met", f"= {share['met']}, outside [0, of = {share['of']}]")
+
+
+def _first_repeat(values: list[Any]) -> int | None:
+    seen: set[Any] = set()
+    for i, value in enumerate(values):
+        if value in seen:
+            return i
+        seen.add(value)
+    return None
+
+
+def _same_keys(refuse: Refuse, where: str, table: dict[str, Any], names: Sequence[str], what: str) -> None:
+    missing = next((n for n in names if n not in table), None)
+    if missing is not None:
+        refuse(where, f"has no {what} {missing!r}")
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        refuse(f"{where}.{unknown[0]}", f"is no {what} of this sweep (allowed: {', '.join(names)})")
+
+
+def _drawable(refuse: Refuse, where: str, values: dict[str, Any]) -> None:
+    for key, value in values.items():
+        numbers = value if isinstance(value, (list, tuple)) else [value]
+        if any(v is not None and abs(v) > MAX_MAGNITUDE for v in numbers):
+            refuse(f"{where}.{key}", f"= {value} lies beyond ±{MAX_MAGNITUDE:g}, where no measure is")
 
 
 def _no_constant(name: str) -> float:
@@ -132,17 +239,20 @@ def table(doc: dict[str, Any]) -> Table:
     """Measures by config: mean [95 % CI of the mean] (min-max); then each target's share."""
     labels = [c["label"] for c in doc["configs"]]
     seeds = doc["seeds"]
-    shown = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ",".join(map(str, seeds))
+    # Compared pairwise, not with a range: a hand-edited 0 and 10**12 must not build a list.
+    steps = all(b - a == 1 for a, b in zip(seeds, seeds[1:]))
+    shown = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 and steps else ",".join(map(str, seeds))
     result = Table(title=f"sweep: seeds {shown}, {len(doc['runs'])} runs",
                    caption="mean [95 % bootstrap CI of the mean] (min-max); targets: runs meeting them")
     result.add_column("measure")
     for c in doc["configs"]:
-        result.add_column(f"{c['label']}\n{c['config']}", justify="right")
+        # Text, not markup: a config's path or its stem may hold brackets, as in [bold].
+        result.add_column(Text(f"{c['label']}\n{c['config']}"), justify="right")
     aggregates = [doc["aggregate"][label] for label in labels]
     result.add_row("runs finished / failed", *[f"{a['finished']} / {a['failed']}" for a in aggregates])
     for name in MEASURES:
-        result.add_row(name, *[_spread(a["measures"][name]) for a in aggregates], end_section=name == EVALUATION[-1]
-                       or name == LEARNING[-1])
+        result.add_row(name, *[Text(_spread(a["measures"][name])) for a in aggregates],
+                       end_section=name == EVALUATION[-1] or name == LEARNING[-1])
     for target in TARGETS:  # their own order: sweep.json's keys are sorted
         name = target.measure
         cells = [f"{a['targets'][name]['met']} of {a['targets'][name]['of']}" for a in aggregates]
@@ -173,9 +283,12 @@ def picture(doc: dict[str, Any], out: Path) -> Path:
             spread = doc["aggregate"][label]["measures"][name]
             if spread["n"]:
                 mean, (low, high) = spread["mean"], spread["ci95"]
-                ax.errorbar(x + 0.35, mean, yerr=[[mean - low], [high - mean]], fmt="o", color="tab:red",
-                            markersize=4, capsize=3)
-        ax.set_xticks(list(positions), labels, rotation=15, fontsize=7)
+                # The bootstrap's means are summed in another order than the mean itself, so
+                # with equal values an end of the interval can lie an ulp inside the mean.
+                ax.errorbar(x + 0.35, mean, yerr=[[max(mean - low, 0.0)], [max(high - mean, 0.0)]], fmt="o",
+                            color="tab:red", markersize=4, capsize=3)
+        # A $ in a label (a file's stem) would start matplotlib's mathtext.
+        ax.set_xticks(list(positions), [label.replace("$", r"\$") for label in labels], rotation=15, fontsize=7)
         ax.set_title(name, fontsize=9)
     fig.suptitle(f"sweep: {len(doc['runs'])} runs")
     fig.tight_layout()

@@ -1,11 +1,11 @@
 """One run of a sweep, made by `pointing run` itself, and what the sweep keeps of it.
 
 The run is `pointing.cli.main.main(["run", ...])` in the main thread of a process of its
-own: the very code path, error boundary and exit codes of `pointing run --config F --seed N
---out D` (or `--resume D`), with its output going to a log beside the run directory. The
-runner notes SIGINT / SIGTERM with signal handlers, which only the main thread may install:
-the local engine's pool processes call `run` directly, a Dask worker (whose tasks run on
-threads) calls `run_isolated`, which starts `python -m pointing.sweep.task`.
+own, `python -m pointing.sweep.task` (`Started`): the very code path, error boundary and
+exit codes of `pointing run --config F --seed N --out D` (or `--resume D`), with its output
+going to a log beside the run directory. The runner notes SIGINT / SIGTERM with signal
+handlers, which only a main thread may install; the local engine starts the processes
+itself, a Dask worker (whose tasks run on threads) through `run_isolated`.
 """
 
 from __future__ import annotations
@@ -20,16 +20,20 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
 from hal.config_schema import ConfigError, shorten
+from hal.files import atomic_write_text
 from pointing.run.directory import RunDirectory
 from pointing.setup.config import as_dict, load
 from pointing.sweep.plan import Task
+from pointing.sweep.stop import STOPS
 from pointing.sweep.targets import measures
 
 _PR_SET_PDEATHSIG = 1
+POLL_S = 0.5  # how soon a run on a Dask worker hears of a stop (its stop file is on a shared file system)
 
 
 def die_with_parent(parent: int | None = None) -> None:
@@ -49,7 +53,8 @@ def die_with_parent(parent: int | None = None) -> None:
 
 
 def record(task: Task, status: str, *, exit_code: int | None = None, error: str | None = None) -> dict[str, Any]:
-    """What sweep.json keeps of one run: its evaluation and measures once it finished."""
+    """What sweep.json keeps of one run: its evaluation and measures once it finished; a run
+    said to be made, resumed or skipped whose metrics are not a finished run's is failed."""
     evaluation = found = None
     if status != "failed":
         try:
@@ -57,7 +62,11 @@ def record(task: Task, status: str, *, exit_code: int | None = None, error: str 
         except ConfigError as exc:
             metrics, status, error = None, "failed", str(exc)
         if metrics is not None and metrics.get("finished"):
-            evaluation, found = metrics.get("evaluation"), measures(metrics)
+            try:
+                evaluation, found = metrics.get("evaluation"), measures(metrics)
+            except Exception as exc:  # noqa: BLE001 - a metrics.json of another shape, whatever it lacks
+                status, error = "failed", shorten(f"{task.run_dir}/{RunDirectory.METRICS}: is not a finished run's "
+                                                  f"metrics ({type(exc).__name__}: {exc})")
         elif status != "failed":
             status, error = "failed", error or "the run ended without finished metrics"
     return {"config": task.label, "seed": task.seed, "directory": task.run_dir, "log": task.log, "status": status,
@@ -80,7 +89,7 @@ def earlier(task: Task) -> dict[str, Any] | None:
         recorded = _flat(as_dict(directory.load_config()))
     except ConfigError as exc:
         return record(task, "failed", error=str(exc))
-    wanted = _flat(as_dict(load(None if task.config is None else Path(task.config), {"seed": task.seed})))
+    wanted = _flat(as_dict(load(Path(task.config), {"seed": task.seed})))
     changed = sorted(k for k in recorded.keys() | wanted.keys() if recorded.get(k) != wanted.get(k))
     if changed:
         first = changed[0]
@@ -110,15 +119,30 @@ def run(task: Task) -> dict[str, Any]:
         resume = directory.checkpoint.exists()
         if not resume:
             _clear_unstarted(directory)
-        config = ["--config", task.config] if task.config else []
         argv = ["run", "--resume", task.run_dir] if resume else \
-            ["run", "--seed", str(task.seed), "--out", task.run_dir, *config]
+            ["run", "--seed", str(task.seed), "--out", task.run_dir, "--config", task.config]
         code, error = _main_logged(argv, Path(task.log))
     except OSError as exc:  # the sweep's folder itself cannot be written: say so for this run
-        return record(task, "failed", error=f"{exc.filename or task.run_dir}: {exc.strerror or exc}")
+        return unwritable(task, exc)
+    except ConfigError as exc:  # the sweep's fixed copy of the config was removed or spoilt under it
+        return record(task, "failed", error=str(exc))
     if code != 0:
         return record(task, "failed", exit_code=code, error=error or f"exit code {code}")
     return record(task, "resumed" if resume else "made", exit_code=0)
+
+
+def unwritable(task: Task, exc: OSError) -> dict[str, Any]:
+    return record(task, "failed", error=f"{exc.filename or task.run_dir}: {exc.strerror or exc}")
+
+
+def lost(task: Task, why: str, exit_code: int | None = None) -> dict[str, Any]:
+    """The record of a run whose process or worker ended without saying how the run went:
+    the run judged from its directory. A run can finish and its process be stopped, or its
+    worker lost, before the record was sent: it is finished all the same."""
+    finished = record(task, "made")
+    if finished["status"] == "made":
+        return finished
+    return record(task, "failed", exit_code=exit_code, error=shorten(why))
 
 
 def _wait_for_writer(path: Path) -> None:
@@ -177,21 +201,121 @@ def _output_to(path: Path) -> Iterator[None]:
             os.close(fd)
 
 
-def run_isolated(task: Task) -> dict[str, Any]:
-    """`run` in a process of its own, for callers on a thread (a Dask worker)."""
-    done = subprocess.run([sys.executable, "-m", "pointing.sweep.task", json.dumps(dataclasses.asdict(task))],
-                          capture_output=True, text=True)
-    lines = done.stdout.strip().splitlines()
+class Started:
+    """The process of one run, `python -m pointing.sweep.task`, and what it printed so far.
+
+    A process group of its own: a Ctrl-C at the terminal reaches the sweep alone, which tells
+    each run under way once (`tell`); a run told twice could be stopped again while it writes
+    what the first stop keeps. Its stderr (what Python says before the run's own output is
+    redirected, a traceback) goes to the run's log. Raises OSError when the log's folder
+    cannot be written or the process cannot be started."""
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+        log = Path(task.log)
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "ab") as errors:
+            self._process = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                             stderr=errors, process_group=0)
+        assert self._process.stdout is not None
+        self._stdout = self._process.stdout
+        self._said = bytearray()
+
+    def command(self) -> list[str]:
+        return [sys.executable, "-m", "pointing.sweep.task", json.dumps(dataclasses.asdict(self.task)),
+                str(os.getpid())]
+
+    def fileno(self) -> int:
+        """Readable when the process printed or ended (for a selector or `connection.wait`)."""
+        return self._stdout.fileno()
+
+    def read(self) -> bool:
+        """Take what the process printed; True once it closed its output (it is ending)."""
+        chunk = os.read(self.fileno(), 1 << 16)
+        self._said += chunk
+        return not chunk
+
+    def tell(self, signum: int) -> None:
+        """Pass a stop on: the run checkpoints at its next tick and ends, as `pointing run` does."""
+        self._process.send_signal(signum)  # nothing once the process has been waited for
+
+    def record(self) -> dict[str, Any]:
+        """The run's record, once `read` said the process is ending."""
+        self._stdout.close()
+        code = self._process.wait()
+        lines = self._said.decode("utf-8", "replace").strip().splitlines()
+        try:
+            result = json.loads(lines[-1]) if lines else None
+        except ValueError:  # cut off mid-line by a kill
+            result = None
+        if isinstance(result, dict):
+            return result
+        try:
+            how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+        except ValueError:
+            how = f"killed by signal {-code}"
+        return lost(self.task, f"the run's process ended ({how}) before it said how the run went; "
+                               "its log may say why", exit_code=code)
+
+    def end(self) -> None:
+        """Stop the run as a kill of the sweep would (SIGTERM) and wait until it has ended."""
+        self.tell(signal.SIGTERM)
+        self._stdout.close()  # a process still printing gets EPIPE instead of waiting for a reader
+        self._process.wait()
+
+
+def stop_runs(task: Task, signum: int) -> None:
+    """Tell the runs of `task`'s sweep, wherever they are, to stop (`run_isolated` looks)."""
+    atomic_write_text(Path(task.stop_file), f"{signum}\n")
+
+
+def clear_stop(stop_file: Path) -> None:
+    """A new sweep on the folder: an earlier one's word to stop is not for its runs."""
+    stop_file.unlink(missing_ok=True)
+
+
+def _told(task: Task) -> int | None:
     try:
-        result = json.loads(lines[-1]) if lines else None
-    except json.JSONDecodeError:
-        result = None
-    if done.returncode != 0 or not isinstance(result, dict):
-        tail = (done.stderr.strip().splitlines() or [f"exit code {done.returncode}"])[-1]
-        return record(task, "failed", exit_code=done.returncode, error=f"the run's process ended: {shorten(tail)}")
-    return result
+        text = Path(task.stop_file).read_text(errors="replace")
+    except OSError:
+        return None
+    try:
+        signum = int(text)
+    except ValueError:
+        return signal.SIGTERM
+    return signum if signum in STOPS else signal.SIGTERM
+
+
+def run_isolated(task: Task, poll_s: float = POLL_S) -> dict[str, Any] | None:
+    """`run` in a process of its own, for callers on a thread (a Dask worker); the run is
+    told when its sweep says stop (`stop_runs`). None when the sweep had stopped before the
+    run could start: the run was never begun, and the next sweep begins it."""
+    if _told(task) is not None:
+        return None
+    try:
+        started = Started(task)
+    except OSError as exc:
+        return unwritable(task, exc)
+    told = False
+    while not (wait([started.fileno()], poll_s) and started.read()):
+        signum = _told(task)
+        if signum is not None and not told:
+            started.tell(signum)
+            told = True
+    return started.record()
+
+
+def _main(argv: list[str]) -> None:
+    """`python -m pointing.sweep.task TASK_JSON [PARENT_PID]`: the run, then its record as the
+    last line of stdout."""
+    # A Dask worker may have been started ignoring Ctrl-C (`engines`); the run is told with it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    die_with_parent(int(argv[1]) if len(argv) > 1 else None)
+    result = run(Task(**json.loads(argv[0])))
+    # A stop that comes now is too late for the run, and must not cut off what is said of it.
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOPS)
+    print(json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":
-    die_with_parent()  # a Dask worker's thread waits on this process, so the worker is its parent
-    print(json.dumps(run(Task(**json.loads(sys.argv[1])))))
+    _main(sys.argv[1:])

@@ -40,7 +40,8 @@ def test_the_bootstrap_is_deterministic_for_a_seed_and_depends_on_it():
     assert wider_low <= low and high <= wider_high
 
 
-def _metrics(reach_rate: float, pointing_rate: float, neurons_at_end: int) -> dict:
+def fake_metrics(reach_rate: float, pointing_rate: float, neurons_at_end: int) -> dict:
+    """A run's metrics.json, in the parts the measures are read from."""
     return {
         "mran": {"neurons": [min(1 + i // 20, neurons_at_end) for i in range(300)], "erms": [0.1] * 300,
                  "neurons_at_reaching_end": neurons_at_end, "neurons_final": neurons_at_end + 5},
@@ -53,7 +54,7 @@ def _metrics(reach_rate: float, pointing_rate: float, neurons_at_end: int) -> di
 
 
 def test_measures_are_read_through_paper_check():
-    m = targets.measures(_metrics(0.96, 0.99, 18))
+    m = targets.measures(fake_metrics(0.96, 0.99, 18))
     assert set(m) == set(targets.MEASURES)
     assert m["reach_success_rate"] == 0.96 and m["pointing_angle_error_deg.p95"] == 1.8
     assert m["neurons_at_reaching_end"] == 18 and m["stage_b_stimuli"] == 17 and m["neurons_final"] == 23
@@ -62,7 +63,7 @@ def test_measures_are_read_through_paper_check():
 
 
 def test_target_shares_count_finished_runs_and_a_missing_value_misses():
-    runs = [{"measures": targets.measures(_metrics(rate, point, neurons))}
+    runs = [{"measures": targets.measures(fake_metrics(rate, point, neurons))}
             for rate, point, neurons in [(0.96, 0.99, 18), (0.94, 0.92, 27), (0.95, 0.85, 14)]]
     runs.append({"measures": None})  # a failed run
     a = aggregate(runs)

@@ -58,7 +58,9 @@ def test_configs_with_one_stem_get_folders_of_their_own(tmp_path):
     planned = tasks(configs, [0, 1], tmp_path / "out")
     assert len({t.run_dir for t in planned}) == 6
     assert planned[1].run_dir == str((tmp_path / "out").resolve() / labels[0] / "seed-1")
-    assert planned[4].config is None and planned[4].seed == 0
+    # every run is started with the sweep's own copy of its config, the defaults too
+    assert planned[4].config == str((tmp_path / "out").resolve() / labels[2] / "config.toml")
+    assert planned[4].seed == 0 and planned[0].config.endswith(f"{labels[0]}/config.toml")
 
 
 def test_the_same_config_twice_is_refused(tmp_path):

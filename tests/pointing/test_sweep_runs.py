@@ -5,6 +5,7 @@ again without redoing what it finished; `--report` redraws."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -19,6 +20,7 @@ from tests.pointing.run_helpers import QUICK_RUN, comparable, metrics, pointing,
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("test_sweep_runs")]
 
 DRILL = "[sim]\nfail_arm_at_tick = 3\n"  # a run that ends at once with a device fault (exit 1)
+JOBS = str(min(2, os.cpu_count() or 1))  # two at a time where the machine has the cores (--jobs is bounded by them)
 
 
 def _sweep(*args: str) -> subprocess.CompletedProcess:
@@ -40,7 +42,7 @@ def swept(tmp_path_factory):
     config = quick_config(root, episodes=10, figures=True)  # a sweep's runs are ordinary runs, figures too
     drill = root / "drill.toml"
     drill.write_text(QUICK_RUN + DRILL)
-    done = _sweep("--seeds", "0-1", "--config", str(config), "--config", str(drill), "--jobs", "2",
+    done = _sweep("--seeds", "0-1", "--config", str(config), "--config", str(drill), "--jobs", JOBS,
                   "--out", str(root / "out"))
     alone = pointing("run", "--config", str(config), "--seed", "1", "--out", str(root / "alone"))
     assert alone.returncode == 0, alone.stderr
@@ -93,7 +95,7 @@ def test_report_prints_and_redraws_from_sweep_json(swept):
 
 def test_the_dask_engine_makes_the_same_runs(swept, tmp_path):
     root, config, _ = swept
-    done = _sweep("--seeds", "0-1", "--config", str(config), "--engine", "dask", "--jobs", "2",
+    done = _sweep("--seeds", "0-1", "--config", str(config), "--engine", "dask", "--jobs", JOBS,
                   "--out", str(tmp_path / "dask"))
     assert done.returncode == 0, done.stderr[-3000:]
     local, dask = _runs(root / "out"), _runs(tmp_path / "dask")
