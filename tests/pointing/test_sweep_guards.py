@@ -9,7 +9,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +20,7 @@ from pointing.setup.config import as_dict, config_hash, load
 from pointing.sweep import command
 from pointing.sweep import task as one
 from pointing.sweep.plan import fix, swept_configs, tasks
-from tests.pointing.run_helpers import quick_config
+from tests.pointing.run_helpers import quick_config, wait_for_stage
 
 
 def test_the_runs_get_the_config_as_read_when_the_sweep_started(tmp_path):
@@ -61,10 +60,7 @@ def test_a_config_edited_while_the_sweep_runs_reaches_none_of_its_runs(tmp_path)
     original = tmp_path / "original.toml"
     original.write_text(config.read_text())
     first = out / swept.label / "seed-0"
-    deadline = time.monotonic() + 300
-    while not (first / "config.toml").exists():  # the first run is under way, the second waits for its slot
-        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr and proc.stderr.read()
-        time.sleep(0.02)
+    wait_for_stage(first, "b_reach_in_range", proc)  # the first run is under way, the second waits for its slot
     config.write_text(config.read_text().replace("0.36", "0.38"))
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
@@ -102,10 +98,10 @@ def test_the_lock_goes_with_the_sweep(tmp_path):
     """A sweep killed outright leaves no lock: the next one on the folder is not refused."""
     out = tmp_path / "out"
     out.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path; "
+    holder = subprocess.Popen([sys.executable, "-c", "import sys; from pathlib import Path; "
                                "from pointing.run.directory import RunDirectory; "
                                "RunDirectory(Path(sys.argv[1])).acquire('--out'); print('held', flush=True); "
-                               "time.sleep(600)", str(out)], stdout=subprocess.PIPE, text=True)
+                               "import signal; signal.pause()", str(out)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout is not None and holder.stdout.readline() == "held\n"
         with pytest.raises(ConfigError, match=rf"is being written by pid {holder.pid} "):

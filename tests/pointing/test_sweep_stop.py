@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -25,14 +24,7 @@ from pointing.sweep.stop import Stop
 from tests.pointing.run_helpers import pointing, quick_config, quick_run, wait_for_stage
 from tests.pointing.test_sweep_aggregate import fake_metrics
 
-BACKSTOP_S = 120.0  # only for a machine that is stuck: every wait is for an event
-
-
-def _until(what: str, happened, limit: float = BACKSTOP_S) -> None:
-    deadline = time.monotonic() + limit
-    while not happened():
-        assert time.monotonic() < deadline, f"never: {what}"
-        time.sleep(0.02)
+BACKSTOP_S = 120.0  # only for a machine that is stuck
 
 
 def _unlocked(path: Path) -> bool:
@@ -63,7 +55,6 @@ def test_a_stopped_sweep_starts_nothing_more_stops_its_run_and_keeps_what_finish
                             stderr=subprocess.PIPE, text=True, process_group=0)
     label = swept_configs([long])[0].label
     under_way, queued = out / label / "seed-0", out / label / "seed-1"
-    _until("the long run starts", lambda: (under_way / "events.jsonl").exists() or proc.poll() is not None)
     wait_for_stage(under_way, "b_reach_in_range", proc, limit=BACKSTOP_S)  # into its loop, checkpoints behind it
 
     if signum == signal.SIGTERM:  # meanwhile, a second sweep on the same --out
@@ -104,7 +95,6 @@ def test_a_dask_sweep_stopped_by_ctrl_c_tells_its_runs_through_their_folders(tmp
                             stderr=subprocess.PIPE, text=True, process_group=0)
     label = swept_configs([long])[0].label
     under_way, queued = out / label / "seed-0", out / label / "seed-1"
-    _until("the run starts", lambda: (under_way / "events.jsonl").exists() or proc.poll() is not None)
     wait_for_stage(under_way, "b_reach_in_range", proc, limit=BACKSTOP_S)
     os.killpg(proc.pid, signal.SIGINT)  # the LocalCluster's workers are in the group too, and live on
     _, err = proc.communicate(timeout=300)
@@ -131,6 +121,9 @@ if task["seed"] == 1:
     Path(task["run_dir"]).mkdir(parents=True)
     Path(task["run_dir"], "metrics.json").write_text(sys.argv[2])
 Path(task["run_dir"] + ".began").write_text("")
+ready = Path(task["run_dir"] + ".ready")
+if ready.exists():  # a test waits on this pipe for the run to begin
+    open(ready, "w").close()
 got = signal.sigwait({signal.SIGINT, signal.SIGTERM})
 if task["seed"] == 0:
     print(json.dumps({"config": task["label"], "seed": 0, "status": "made", "error": signal.Signals(got).name}))
@@ -157,13 +150,29 @@ def _began(t: Task) -> bool:
     return Path(t.run_dir + ".began").exists()
 
 
+def _waited(*tasks: Task) -> list[Path]:
+    """A pipe per task that its run opens once it began (FAKE_RUN), made before the engine starts."""
+    pipes = [Path(t.run_dir + ".ready") for t in tasks]
+    for pipe in pipes:
+        os.mkfifo(pipe)
+    return pipes
+
+
+def _until_began(pipes: list[Path]) -> None:
+    """Blocks until every run behind `pipes` has begun: opening a pipe waits for its writer."""
+    for pipe in pipes:
+        with open(pipe) as ready:
+            ready.read()
+
+
 def test_after_a_stop_the_local_engine_starts_nothing_and_collects_the_runs_under_way(tmp_path, monkeypatch):
     monkeypatch.setattr(one, "Started", FakeRun)
     first, killed, queued = planned = _tasks(tmp_path, [0, 1, 2])
     stop = Stop()  # not entered: the test notes the stop, as the signal handler would
+    both = _waited(first, killed)
 
     def stop_once_both_began() -> None:
-        _until("both runs begin", lambda: _began(first) and _began(killed))
+        _until_began(both)
         stop.note(signal.SIGTERM)
 
     threading.Thread(target=stop_once_both_began, daemon=True).start()
@@ -179,8 +188,8 @@ def test_a_run_that_ends_without_a_record_or_finished_metrics_is_a_failure_namin
     monkeypatch.setattr(one, "Started", FakeRun)
     stop = Stop()
     planned = _tasks(tmp_path, [5])
-    threading.Thread(target=lambda: (_until("it begins", lambda: _began(planned[0])), stop.note(signal.SIGINT)),
-                     daemon=True).start()
+    pipes = _waited(*planned)
+    threading.Thread(target=lambda: (_until_began(pipes), stop.note(signal.SIGINT)), daemon=True).start()
     with engines.Local(1) as local:
         [got] = list(local.results(planned, stop))
     assert got["status"] == "failed" and got["exit_code"] == 130
@@ -200,8 +209,8 @@ def test_a_stop_before_the_engine_began_starts_nothing(tmp_path, monkeypatch):
 def test_a_run_on_a_worker_is_told_through_the_stop_file_and_a_queued_one_never_starts(tmp_path, monkeypatch):
     monkeypatch.setattr(one, "Started", FakeRun)
     under_way, queued = _tasks(tmp_path, [0, 2])
-    threading.Thread(target=lambda: (_until("it begins", lambda: _began(under_way)), one.stop_runs(under_way, 2)),
-                     daemon=True).start()
+    pipes = _waited(under_way)
+    threading.Thread(target=lambda: (_until_began(pipes), one.stop_runs(under_way, 2)), daemon=True).start()
     got = one.run_isolated(under_way, poll_s=0.02)
     assert got is not None and got["error"] == "SIGINT"  # the signal the sweep got, passed on
     assert one.run_isolated(queued) is None  # the stop is there before it starts
@@ -216,8 +225,8 @@ def test_the_stop_keeps_the_first_signal_and_puts_the_handlers_back():
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     with Stop() as stop:
         assert stop.interrupt() is None
-        os.kill(os.getpid(), signal.SIGTERM)  # noted, not raised: this process goes on
-        _until("the handler runs", lambda: stop.signum is not None)
+        os.kill(os.getpid(), signal.SIGTERM)  # noted, not raised, before the next line: this process goes on
+        assert stop.signum == signal.SIGTERM
         os.kill(os.getpid(), signal.SIGINT)  # a second, handled before the next line: the first still counts
         assert stop.signum == signal.SIGTERM
         interrupt = stop.interrupt()
