@@ -93,6 +93,9 @@ class BackendDescriptor:
     summary: str
     simulated: bool  # a simulated world places its own object and knows the truth
     device_env: str | None = None  # names the real device for the contract tests; None: none needed
+    device_option: str | None = None  # the option of its section that `device_env`'s value fills
+    # Where homing's zero offsets live inside the section (attribute path); None: it has none.
+    zero_offsets: tuple[str, ...] | None = None
 
     def _load(self) -> ModuleType:
         return importlib.import_module(self.module)
@@ -119,13 +122,17 @@ BACKENDS: dict[str, BackendDescriptor] = {
     for d in (
         BackendDescriptor("sim", "sim", "sim_backend.backend", "the PyBullet world", simulated=True),
         BackendDescriptor("can-emu", "sim", "sim_backend.emulated_can",
-                          "the CiA 402 code against emulated drives on python-can's virtual bus", simulated=True),
+                          "the CiA 402 code against emulated drives on python-can's virtual bus", simulated=True,
+                          zero_offsets=("cia402", "zero_offset_counts")),
         BackendDescriptor("serial-emu", "sim", "sim_backend.emulated_serial",
-                          "the Dynamixel code against an emulated servo chain on a pseudo-terminal", simulated=True),
+                          "the Dynamixel code against an emulated servo chain on a pseudo-terminal", simulated=True,
+                          zero_offsets=("dynamixel", "zero_offset_ticks")),
         BackendDescriptor("can", "can", "hal.lab.can_robot", "the lab's arm on CiA 402 drives over CANopen",
-                          simulated=False, device_env="POINTING_TEST_CAN_CHANNEL"),
+                          simulated=False, device_env="POINTING_TEST_CAN_CHANNEL", device_option="channel",
+                          zero_offsets=("zero_offset_counts",)),
         BackendDescriptor("serial", "serial", "hal.lab.serial_robot", "the lab's arm on Dynamixel servos",
-                          simulated=False, device_env="POINTING_TEST_SERIAL_PORT"),
+                          simulated=False, device_env="POINTING_TEST_SERIAL_PORT", device_option="port",
+                          zero_offsets=("zero_offset_ticks",)),
     )
 }
 

@@ -21,7 +21,7 @@ from calibration.context import Defaults
 from calibration.schema import Calibration, JointLimitsCal
 from calibration.workspace import apply as plane_to_image
 from hal.config_schema import ConfigError
-from hal.registry import backend
+from hal.registry import BACKENDS, backend
 from pointing.setup.build_vision import colour_range
 from pointing.setup.config import Config, derive
 
@@ -89,11 +89,9 @@ def _limits_inside_hardware(config: Config, limits: JointLimitsCal, source: str)
 
 
 # Where each backend keeps the zero offsets of its joints (J1, J2 first), as the config names it.
+# Which backends keep zero offsets in their config, and where: each descriptor says so.
 ZERO_OFFSETS: dict[str, tuple[str, ...]] = {
-    "serial": ("zero_offset_ticks",),
-    "serial-emu": ("dynamixel", "zero_offset_ticks"),
-    "can": ("zero_offset_counts",),
-    "can-emu": ("cia402", "zero_offset_counts"),
+    name: d.zero_offsets for name, d in BACKENDS.items() if d.zero_offsets is not None
 }
 MOVING = ("j1", "j2")
 

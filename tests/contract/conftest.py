@@ -15,12 +15,13 @@ from pointing.setup.config import load, robot_spec
 
 
 def _open(name: str):
-    needs = BACKENDS[name].device_env
+    descriptor = BACKENDS[name]
+    needs = descriptor.device_env
     if needs and not os.environ.get(needs):
         pytest.skip(f"backend {name!r} needs real hardware: set {needs}")
     overrides: dict = {"backend": name}
-    if name == "serial":  # the port has no default: the variable names it
-        overrides["serial"] = {"port": os.environ[needs]}
+    if needs and descriptor.device_option:
+        overrides[descriptor.section] = {descriptor.device_option: os.environ[needs]}
     config = load(None, overrides)
     return open_robot(name, robot_spec(config), config.backend_options)
 
