@@ -104,6 +104,13 @@ def _kept_note(ctx: Context | None, out: Path) -> str:
 
 
 def _previous(out: Path) -> Calibration | None:
+    """The calibration `--out` already holds, if any. Raises ConfigError when `out` is not a
+    place a file can be written (a directory, a FIFO, a device): refused before any step is
+    asked, so no answer is lost to a path that could never take them."""
+    if out.is_dir() or (out.exists() and not out.is_file()):
+        kind = "a directory" if out.is_dir() else "not a regular file"
+        raise ConfigError("--out", str(out),
+                          f"is {kind}; give the path of a calibration file (e.g. {out}/calibration.toml)")
     if not out.exists():
         return None
     try:

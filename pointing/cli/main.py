@@ -1,29 +1,19 @@
-"""The `pointing` command line, and its one error boundary.
-
-Every command ends in one of four ways: 0 done; 2 a user error (a bad file, flag, path,
-permission or full disk: one line naming it, the field and what is allowed); 1 a device
-fault (one line naming the device, after the arm was stopped); or, for anything we did not
-foresee, one line saying where the full traceback was written (`--debug` prints it).
-"""
+"""The `pointing` command line: its parser and its dispatch; every command ends through the
+one error boundary, `pointing.exits` (its exit codes are listed there)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import logging
-import os
 import sys
-import tempfile
-import time
-import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from hal.config_error import ConfigError, shorten
-from hal.errors import HalError
 from hal.registry import BACKENDS
-from pointing import signals
+from pointing import exits
 from pointing.cli.flags import finite_float, int_of
 
 if TYPE_CHECKING:
@@ -198,42 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level="DEBUG" if level == "DEBUG" else "WARNING",
                         format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
     logging.getLogger("pointing").setLevel(level)
-    try:
-        with signals.raised():
-            return _dispatch(args)
-    except ConfigError as exc:
-        return _say(2, f"error: {exc}")
-    except HalError as exc:
-        return _say(1, f"device error: {exc}")
-    except KeyboardInterrupt as stop:
-        return _say(signals.exit_code(stop), f"stopped by {signals.named(stop)}")
-    except BrokenPipeError:  # the reader went away (`| head`): nothing left to say to it
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except OSError as exc:
-        # A path we were given cannot be used (permission, full disk, a file where a folder
-        # belongs): the user's to fix, so name the path and the reason.
-        where = exc.filename or "a file"
-        return _say(2, f"error: {where}: {exc.strerror or exc}")
-    except Exception as exc:  # noqa: BLE001 - the boundary: one line, the rest in a file
-        if args.debug:
-            traceback.print_exc()
-            return _say(1, f"internal error: {type(exc).__name__}: {exc}")
-        report = _write_traceback()
-        return _say(1, f"internal error: {type(exc).__name__}: {exc}; the full traceback is in {report} "
-                       "(or run with --debug)")
-
-
-def _say(code: int, line: str) -> int:
-    print(f"pointing: {shorten(line)}", file=sys.stderr)
-    return code
-
-
-def _write_traceback() -> str:
-    fd, path = tempfile.mkstemp(prefix=f"pointing-{time.strftime('%Y%m%d-%H%M%S')}-", suffix=".txt")
-    with os.fdopen(fd, "w") as out:
-        traceback.print_exc(file=out)
-    return path
+    return exits.boundary(lambda: _dispatch(args), debug=args.debug)
 
 
 def _dispatch(args: argparse.Namespace) -> int:

@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.ticker import MaxNLocator
 
+from hal.files import atomic_write
+
 STAGE_COLOURS = {
     "a_babbling": "tab:blue",
     "b_reach_in_range": "tab:green",
@@ -26,9 +28,13 @@ MOVE_COLOURS = {"mran": "tab:blue", "q": "tab:orange", "random": "tab:red"}
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
+    # Whole or not at all: a stop or a kill mid-drawing leaves no half PNG that `missing`
+    # would take for a figure drawn.
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110))
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -39,6 +39,7 @@ from hal.registry import Robot, open_robot
 from hal.safety import Motion, SafeArm
 from hal.truth import FaultDrills
 from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.notify import notify
 from pointing.perception.percept import Eyes
 from pointing.perception.vision import Segmenter
 from pointing.record.learner import LearnerTrace
@@ -467,6 +468,9 @@ class Runner:
             line_faults=lines or None,
         )
         ckpt.write(self.directory.checkpoint, document, learner.sensorimotor.to_arrays())
+        written = document.state
+        notify(STATUS=f"stage {written.stage}, episode {written.episode}: checkpoint at tick {written.tick}",
+               X_POINTING_RUN=self.directory.path, X_POINTING_STAGE=written.stage, X_POINTING_TICK=written.tick)
 
     @staticmethod
     def _line_counters(robot: Robot) -> dict[str, dict[str, int]]:

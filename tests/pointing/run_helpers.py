@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 import time
+import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,21 +46,68 @@ def pointing(*args: str, env: dict[str, str] | None = None, timeout: float = 600
                           timeout=timeout, env={**os.environ, **(env or {})})
 
 
-def start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "pointing.cli", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+STAGE_ORDER = ("a_babbling", "b_reach_in_range", "c_attempt", "d_random", "e_interaction")
 
 
-def wait_for_stage(run_dir: Path, stage: str, proc: subprocess.Popen, limit: float = 300.0) -> None:
-    """Until the run's event log shows it entered `stage` (the log is flushed at checkpoints)."""
-    deadline = time.monotonic() + limit
-    events = run_dir / "events.jsonl"
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read()
-        if events.exists() and f'"to": "{stage}"' in events.read_text():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"stage {stage} never reached")
+class Notifications:
+    """The supervisor's end of sd_notify (`pointing.notify`): an abstract Unix socket the runs
+    started with its `env` tell their checkpoints to. Waiting on it is waiting for the event."""
+
+    def __init__(self) -> None:
+        name = f"pointing-test-{os.getpid()}-{uuid.uuid4().hex}"
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+        self.sock.bind("\0" + name)
+        self.env = {"NOTIFY_SOCKET": "@" + name}
+
+    def wait_for(self, proc: subprocess.Popen, matches: Callable[[dict[str, str]], bool],
+                 limit: float = 300.0) -> dict[str, str]:
+        """The first message `matches` accepts. Raises AssertionError if `proc` ends first or,
+        as a backstop against a hang, after `limit` seconds."""
+        backstop = time.monotonic() + limit
+        self.sock.settimeout(2.0)  # how often a process that died silently is noticed, no more
+        while time.monotonic() < backstop:
+            try:
+                data = self.sock.recv(1 << 16)
+            except TimeoutError:
+                assert proc.poll() is None, "the process ended before the awaited checkpoint: " + _said(proc)
+                continue
+            fields = dict(line.split("=", 1) for line in data.decode().splitlines() if "=" in line)
+            if matches(fields):
+                return fields
+        raise AssertionError("the awaited checkpoint never came")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _said(proc: subprocess.Popen) -> str:
+    stream = proc.stderr
+    return stream.read() if stream is not None and proc.poll() is not None else ""
+
+
+class Started(subprocess.Popen):
+    """`pointing ARGS` in a process of its own, telling its checkpoints to `notifications`."""
+
+    def __init__(self, args: tuple[str, ...], **popen: Any) -> None:
+        self.notifications = Notifications()
+        super().__init__([sys.executable, "-m", "pointing.cli", *args], text=True,
+                         env={**os.environ, **self.notifications.env}, **popen)
+
+
+def start(*args: str, stdout: Any = subprocess.DEVNULL, stderr: Any = subprocess.PIPE, **popen: Any) -> Started:
+    return Started(args, stdout=stdout, stderr=stderr, **popen)
+
+
+def wait_for_stage(run_dir: Path, stage: str, proc: Started, limit: float = 300.0) -> None:
+    """Until the run in `run_dir` (of `proc`, a run or a sweep) has written a checkpoint in
+    `stage` or a later one: learning under way there, a checkpoint behind it."""
+    wanted = STAGE_ORDER.index(stage)
+
+    def reached(fields: dict[str, str]) -> bool:
+        return (Path(fields.get("X_POINTING_RUN", "")).resolve() == run_dir.resolve()
+                and STAGE_ORDER.index(fields.get("X_POINTING_STAGE", STAGE_ORDER[0])) >= wanted)
+
+    proc.notifications.wait_for(proc, reached, limit)
 
 
 def metrics(run_dir: Path) -> dict:

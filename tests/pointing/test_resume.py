@@ -23,7 +23,6 @@ def test_killed_and_resumed_run_ends_like_the_uninterrupted_one(tmp_path):
     killed = tmp_path / "killed"
     proc = start("run", "--config", str(config), "--out", str(killed))
     wait_for_stage(killed, "c_attempt", proc)
-    time.sleep(0.3)
     proc.kill()  # SIGKILL: no cleanup, no last checkpoint
     proc.wait(timeout=30)
     assert not (killed / "metrics.json").exists()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 
 import pytest
 
@@ -32,7 +31,6 @@ def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
     run = tmp_path / "run"
     proc = start("run", "--config", str(config), "--out", str(run))
     wait_for_stage(run, stage, proc)
-    time.sleep(0.2)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err

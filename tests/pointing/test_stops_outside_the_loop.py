@@ -3,6 +3,7 @@ one line, 128 + the signal's number, nothing lost that Ctrl-C keeps."""
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -31,6 +32,19 @@ def test_the_wizard_at_the_end_of_its_input_is_one_line_and_exit_2(tmp_path):
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith("pointing: error: standard input: closed before the wizard finished")
     assert "internal error" not in done.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo"])
+def test_the_wizard_refuses_an_out_that_is_no_file_before_asking_anything(tmp_path, kind):
+    out = tmp_path / "calibration.toml"
+    out.mkdir() if kind == "directory" else os.mkfifo(out)
+    done = pointing("calibrate", "--auto", "--backend", "sim", "--out", str(out))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().splitlines() == [
+        f"pointing: error: --out: {out}: is {'a directory' if kind == 'directory' else 'not a regular file'}; "
+        f"give the path of a calibration file (e.g. {out}/calibration.toml)"]
+    assert [p.name for p in tmp_path.iterdir()] == ["calibration.toml"]  # nothing renamed, nothing written
+    assert out.is_dir() if kind == "directory" else out.is_fifo()
 
 
 @pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGHUP])

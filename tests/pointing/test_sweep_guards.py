@@ -20,7 +20,7 @@ from pointing.setup.config import as_dict, config_hash, load
 from pointing.sweep import command
 from pointing.sweep import task as one
 from pointing.sweep.plan import fix, swept_configs, tasks
-from tests.pointing.run_helpers import quick_config, wait_for_stage
+from tests.pointing.run_helpers import quick_config, start, wait_for_stage
 
 
 def test_the_runs_get_the_config_as_read_when_the_sweep_started(tmp_path):
@@ -53,9 +53,7 @@ def test_the_runs_get_the_config_as_read_when_the_sweep_started(tmp_path):
 def test_a_config_edited_while_the_sweep_runs_reaches_none_of_its_runs(tmp_path):
     config = quick_config(tmp_path, "[pointing]\neye_offset_m = 0.36\n")
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "sweep", "--seeds", "0-1", "--config", str(config),
-                             "--jobs", "1", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    proc = start("sweep", "--seeds", "0-1", "--config", str(config), "--jobs", "1", "--out", str(out))
     [swept] = swept_configs([config])
     original = tmp_path / "original.toml"
     original.write_text(config.read_text())

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pointing.sweep.aggregate import describe
-from tests.pointing.run_helpers import QUICK_RUN, comparable, metrics, pointing, quick_config, wait_for_stage
+from tests.pointing.run_helpers import QUICK_RUN, comparable, metrics, pointing, quick_config, start, wait_for_stage
 
 # one worker for the module: its runs are a module fixture, made once
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("test_sweep_runs")]
@@ -109,14 +109,9 @@ def test_a_sweep_killed_with_sigkill_finishes_without_redoing_finished_runs(swep
     root, config, _ = swept
     out = tmp_path / "killed"
     args = ["--seeds", "0-1", "--config", str(config), "--jobs", "1", "--out", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "sweep", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = start("sweep", *args, stderr=subprocess.DEVNULL)
     label = json.loads((root / "out" / "sweep.json").read_text())["configs"][0]["label"]
     first, second = out / label / "seed-0", out / label / "seed-1"
-    deadline = time.monotonic() + 600
-    while not (second / "events.jsonl").exists():
-        assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before it could be killed"
-        time.sleep(0.05)
     wait_for_stage(second, "b_reach_in_range", proc)  # into the run's loop, past its first checkpoints
     proc.kill()  # the sweep itself, as kill -9 PID: its run is told to stop (SIGTERM) and checkpoints
     proc.wait(timeout=30)

@@ -21,7 +21,7 @@ from pointing.sweep import engines
 from pointing.sweep import task as one
 from pointing.sweep.plan import Task, swept_configs
 from pointing.sweep.stop import Stop
-from tests.pointing.run_helpers import pointing, quick_config, quick_run, wait_for_stage
+from tests.pointing.run_helpers import pointing, quick_config, quick_run, start, wait_for_stage
 from tests.pointing.test_sweep_aggregate import fake_metrics
 
 BACKSTOP_S = 120.0  # only for a machine that is stuck
@@ -51,8 +51,7 @@ def test_a_stopped_sweep_starts_nothing_more_stops_its_run_and_keeps_what_finish
     out = tmp_path / "out"
     args = ["--seeds", "0-1", "--config", str(quick), "--config", str(long), "--jobs", "1", "--out", str(out)]
     # its own process group, as a shell gives a command: the group's signal is not pytest's
-    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "sweep", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, process_group=0)
+    proc = start("sweep", *args, process_group=0)
     label = swept_configs([long])[0].label
     under_way, queued = out / label / "seed-0", out / label / "seed-1"
     wait_for_stage(under_way, "b_reach_in_range", proc, limit=BACKSTOP_S)  # into its loop, checkpoints behind it
@@ -90,9 +89,8 @@ def test_a_dask_sweep_stopped_by_ctrl_c_tells_its_runs_through_their_folders(tmp
     long = tmp_path / "long.toml"
     long.write_text(quick_run(episodes=400))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "sweep", "--seeds", "0-1", "--config", str(long),
-                             "--engine", "dask", "--jobs", "1", "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, process_group=0)
+    proc = start("sweep", "--seeds", "0-1", "--config", str(long), "--engine", "dask", "--jobs", "1",
+                 "--out", str(out), process_group=0)
     label = swept_configs([long])[0].label
     under_way, queued = out / label / "seed-0", out / label / "seed-1"
     wait_for_stage(under_way, "b_reach_in_range", proc, limit=BACKSTOP_S)
