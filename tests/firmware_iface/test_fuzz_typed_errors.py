@@ -27,6 +27,7 @@ from firmware_iface.dynamixel.errors import DynamixelError, StatusError
 from firmware_iface.dynamixel.protocol import PacketDecoder
 from hal.config_schema import ConfigError
 from tests.pointing.run_helpers import checkpoint_meta
+from tests.timing import wait_until
 
 FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 INT32_MAX = 2**31 - 1
@@ -89,7 +90,10 @@ def test_a_frame_the_line_falls_silent_in_does_not_swallow_the_next_instruction(
             os.write(line, protocol.HEADER + bytes([1]) + struct.pack("<H", 1000) + b"\x03")
         finally:
             os.close(line)
-        time.sleep(0.1)
+        # The line falls silent: the emulator drops the frame it began (the event waited for),
+        # and the next instruction is read as one of its own.
+        assert wait_until(lambda: chain.dropped_frames > 0)
+        assert chain.dropped_frames == 1
         assert client.ping(1).model_number == 1020
         assert chain.dropped_frames == 1
 

@@ -1,7 +1,7 @@
 """Safety paths that need a failure knob: the mock arm provides them."""
 
 import math
-import time
+import threading
 
 import numpy as np
 import pytest
@@ -23,6 +23,7 @@ from hal.safety import SafeArm
 from hal.spec import CameraSpec
 from hal.types import Frame
 from tests.hal.conftest import SAFETY, SPEC, make_safe_arm
+from tests.timing import BACKSTOP_S
 
 
 def test_a_drifting_held_joint_stops_and_latches(safe_arm):
@@ -67,10 +68,16 @@ def test_the_watchdog_thread_stops_a_stalled_loop_on_its_own():
     clock.sleep(SAFETY.control_period)
     arm.command(np.radians([110.0, 180.0]))
     stops = mock.stops
+    tripped = threading.Event()
+    deactivate = mock.deactivate
+
+    def told_to_deactivate() -> None:  # the watchdog's last act: the event this test waits for
+        deactivate()
+        tripped.set()
+
+    mock.deactivate = told_to_deactivate
     clock.advance(SAFETY.watchdog_timeout * 2)  # the loop stalls; nobody calls into the arm
-    deadline = time.monotonic() + 5.0
-    while arm.trips == 0 and time.monotonic() < deadline:
-        time.sleep(0.005)
+    assert tripped.wait(BACKSTOP_S), "the watchdog thread never tripped"
     assert arm.trips == 1 and mock.stops > stops
     assert arm.state is LifecycleState.INACTIVE
     arm.close()

@@ -12,6 +12,7 @@ from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.run import checkpoint as ckpt
 from pointing.run.evaluation import SIDE_BY_SIDE_FROM, Evaluation, evaluate, world_seed
 from pointing.setup.config import load
+from tests.timing import wait_until
 
 OLD_RUN = Path(__file__).parent / "data" / "old-build-6d007b5-run.tar.gz"
 
@@ -106,7 +107,4 @@ def test_processes_started_ahead_end_when_the_run_is_killed(tmp_path):
         state = stat.read_text().split(")")[-1].split()[0] if stat.exists() else "X"
         return state not in ("Z", "X")  # a zombie has ended; only its parent's reaping is left
 
-    deadline = time.monotonic() + 60
-    while any(alive(pid) for pid in pids) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert not any(alive(pid) for pid in pids)
+    assert wait_until(lambda: not any(alive(pid) for pid in pids), poll_s=0.05)

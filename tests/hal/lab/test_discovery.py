@@ -151,17 +151,16 @@ def test_can_detection_skips_virtual_unless_asked_and_bounds_a_slow_interface():
 
     def detect(name):
         if name == "pcan":
-            release.wait(10)  # a vendor library that hangs
+            release.wait(600)  # a vendor library that hangs (until the test is over)
             return []
         if name == "kvaser":
             raise OSError("canlib missing")
         return [{"interface": name, "channel": f"{name}0", "bitrate": 500000}]
 
-    started = time.monotonic()
-    found = discovery.can_interfaces(timeout_s=0.3, detect=detect)
-    took = time.monotonic() - started
+    # Cut off: a search that waited for pcan would hang until `release`, and list it as
+    # answering. The others answer at once; the cut-off leaves them time on a loaded machine.
+    found = discovery.can_interfaces(timeout_s=2.0, detect=detect)
     release.set()
-    assert took < 2.0
     assert found.searched == ("socketcan", "pcan", "kvaser", "slcan")
     assert found.timed_out == ("pcan",)
     assert [(c.interface, c.channel) for c in found.channels] == [("socketcan", "socketcan0"), ("slcan", "slcan0")]
@@ -182,9 +181,7 @@ def test_a_v4l2_ctl_that_hangs_is_cut_off(tmp_path, monkeypatch):
     fake.write_text("#!/bin/sh\nsleep 30\n")
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{fake.parent}:/usr/bin:/bin")
-    started = time.monotonic()
-    formats, source = discovery.camera_formats("/dev/video0", timeout_s=0.5)
-    assert time.monotonic() - started < 5.0
+    formats, source = discovery.camera_formats("/dev/video0", timeout_s=0.5)  # cut off, or 30 s and no note
     assert formats == () and "no answer within 0.5 s" in source
 
 

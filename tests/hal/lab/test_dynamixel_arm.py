@@ -21,6 +21,7 @@ from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec
 from tests.hal.conftest import SAFETY, SPEC
+from tests.timing import wait_until
 
 IDS = (1, 2, 3, 4, 5, 6)
 DIRECTIONS = (1, -1, 1, 1, -1, 1)  # one active joint mounted the other way round
@@ -69,15 +70,12 @@ def active(chain):
     return chain
 
 
-def holds(emulator, ids, within_s: float = 1.0) -> bool:
+def holds(emulator, ids) -> bool:
     """Goal == present on `ids`, once the emulator has handled the (reply-less) sync write."""
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
+    def held() -> bool:
         servos = [emulator.servo(i) for i in ids]
-        if all(s.get("goal_position") == s.get("present_position") for s in servos):
-            return True
-        time.sleep(0.005)
-    return False
+        return all(s.get("goal_position") == s.get("present_position") for s in servos)
+    return wait_until(held)
 
 
 def ticks(device_id: int, radians: float) -> float:
@@ -376,11 +374,9 @@ def test_serial_emu_identity_is_stable_across_runs():
     assert seen[0] == seen[1] and seen[0]["arm.port"] == "emulated" and seen[0]["backend"] == "serial-emu"
 
 
-def _goals_after(emulator, count: int, within_s: float = 1.0) -> list:
+def _goals_after(emulator, count: int) -> list:
     """The goal records beyond the first `count`, once the (reply-less) sync write is served."""
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline and len(emulator.goal_log) <= count:
-        time.sleep(0.005)
+    wait_until(lambda: len(emulator.goal_log) > count)
     return emulator.goal_log[count:]
 
 

@@ -17,6 +17,7 @@ from hal.config_schema import ConfigError
 from hal.errors import DeviceFault, StaleFrameError
 from hal.lab.usb_camera import V4L2_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL, UsbCamera, fourcc_text
 from hal.spec import CameraSpec
+from tests.timing import BACKSTOP_S, wait_until
 
 W, H = 320, 240
 SPEC = CameraSpec(width=W, height=H, max_frame_age=0.2)
@@ -125,12 +126,11 @@ def make(dev: FakeDevice, device=0, **kw) -> UsbCamera:
     return cam
 
 
-def wait_until(predicate, timeout=3.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
+def stale(cam: UsbCamera, max_age: float) -> bool:
+    try:
+        cam.read_latest(max_age=max_age)
+    except StaleFrameError:
+        return True
     return False
 
 
@@ -189,7 +189,7 @@ def test_stalled_device_gives_stale_and_read_timeout(video):
     try:
         cam.read()
         dev.stalled = True
-        time.sleep(0.3)
+        assert wait_until(lambda: stale(cam, 0.1))  # the newest frame has aged past 0.1 s
         with pytest.raises(StaleFrameError, match="usb:0"):
             cam.read_latest(max_age=0.1)
         with pytest.raises(DeviceFault, match="no new frame within 0.300 s"):
@@ -214,9 +214,7 @@ def test_vanished_device_faults_and_reconnects_automatically(video):
             cam.read()
         with pytest.raises(DeviceFault):
             cam.read_latest()
-        time.sleep(0.2)  # the reader keeps retrying while the device is absent
-        failed_opens = len(dev.opens)
-        assert failed_opens >= 2
+        assert wait_until(lambda: len(dev.opens) >= 3)  # the reader keeps retrying while the device is absent
         assert "cannot open /dev/video0" in cam.settings()["last_open_error"]
         dev.present = True
         assert wait_until(lambda: cam.connected)
@@ -243,9 +241,9 @@ def test_manual_reconnect(video):
             cam.reconnect()
         with pytest.raises(DeviceFault):
             cam.read()
+        opens = len(dev.opens)
         dev.present = True
-        time.sleep(0.1)
-        assert not cam.connected  # no automatic retry was asked for
+        assert not cam.connected and len(dev.opens) == opens  # no automatic retry was asked for
         cam.reconnect()
         assert cam.read().image.shape == (H, W, 3)
         assert cam.settings()["reconnects"] == 1
@@ -260,7 +258,7 @@ def test_reconnect_with_timeout_waits_for_device(video):
         dev.present = False
         assert wait_until(lambda: cam.fault is not None)
         threading.Timer(0.15, lambda: setattr(dev, "present", True)).start()
-        cam.reconnect(timeout=2.0)
+        cam.reconnect(timeout=BACKSTOP_S)
         assert cam.read().sequence > 0
     finally:
         cam.close()
