@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import logging
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -13,8 +12,8 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 from hal.config_error import ConfigError, shorten
 from hal.registry import BACKENDS
-from pointing import exits
-from pointing.cli.flags import finite_float, int_of
+from pointing import exits, logs
+from pointing.setup.flags import finite_float, int_of
 
 if TYPE_CHECKING:
     import pydantic
@@ -53,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="pointing", description="A lab arm that learns to point the way an infant does (Chao et al., 2014)."
     )
     parser.add_argument("--debug", action="store_true", help="print the full traceback of an unexpected error")
-    parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
+    parser.add_argument("--log-level", default="info", choices=logs.LEVELS,
                         help="what goes to stderr besides errors: progress lines without a terminal; "
                              "debug adds the libraries' own log (canopen, python-can)")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -182,12 +181,7 @@ def _schema(name: str) -> Callable[[], type[pydantic.BaseModel]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    # Our own lines at the level asked for; the libraries' (canopen logs every SDO at INFO)
-    # only from warnings up, unless everything is asked for with debug.
-    level = args.log_level.upper()
-    logging.basicConfig(level="DEBUG" if level == "DEBUG" else "WARNING",
-                        format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
-    logging.getLogger("pointing").setLevel(level)
+    logs.configure(args.log_level)
     return exits.boundary(lambda: _dispatch(args), debug=args.debug)
 
 

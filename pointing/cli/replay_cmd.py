@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 
-from pointing.record.replay import replay
+from pointing.run.replay import replay
 
 DIVERGED = 3
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any, Protocol, Unpack
 
 import numpy as np
@@ -23,11 +22,9 @@ from hal.arm import MoveResult
 from hal.demonstrator import Demonstrator, Placement
 from hal.spec import JointLimits
 from hal.types import JointState
-from pointing.learner.attempt import AttemptPolicy
-from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.lcas import REST_ON_SATURATION, Event, Stage, next_stage
 from pointing.learner.mran import FitOptions, FitResult
-from pointing.learner.sensorimotor import SensorimotorMap
+from pointing.learner.parts import Learner, LearnerParams
 from pointing.perception.percept import Eyes, ObjectSight, Sight, VisionLost, find_placed
 from pointing.perception.vision import check_cover
 from pointing.run.state import PendingAction, PlacementInForce, PointingPattern, ReachSample, RunState, StageRecord
@@ -61,38 +58,6 @@ class World(Protocol):
     def arm(self) -> LearnerArm: ...
     @property
     def demonstrator(self) -> Demonstrator: ...
-
-
-@dataclass(frozen=True)
-class LearnerParams:
-    episodes: int
-    max_attempts: int
-    max_stimuli: int
-    replay_passes: int
-    reach_replay_passes: int
-    checkpoint_every: int
-    cover_threshold_px: float
-    rest_pose: tuple[float, float]
-    rest_radius_px: float
-    rehearsal_per_pattern: int
-    line_samples: int
-    line_span: tuple[float, float]
-    eye_px: tuple[float, float] | None  # None: the line runs from the hand through the object
-    babbling_novelty: str  # "error": ||e|| > e1 is novel; "grew": only growth is
-    rehearsal_nearest: int
-    at_limit: float  # rad: a joint this near a limit is a censored target
-    capture_retries: int = 3
-    trajectories_kept: int = 30
-
-
-@dataclass
-class Learner:
-    """The learned parts: the hand-eye map, the attempt module, the excitation."""
-
-    sensorimotor: SensorimotorMap
-    policy: AttemptPolicy
-    habituation: Habituation
-    saturation: Saturation
 
 
 def rehearsal_index(reaching: Sequence[ReachSample], near_px: np.ndarray | None, nearest: int,

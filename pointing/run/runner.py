@@ -38,16 +38,17 @@ from hal.lifecycle import LifecycleState
 from hal.registry import Robot, open_robot
 from hal.safety import Motion, SafeArm
 from hal.truth import FaultDrills
+from pointing.learner.parts import Learner
 from pointing.learner.sensorimotor import SensorimotorMap
 from pointing.notify import notify
 from pointing.perception.percept import Eyes
 from pointing.perception.vision import Segmenter
-from pointing.record.learner import LearnerTrace
 from pointing.run import checkpoint as ckpt
 from pointing.run import metrics
 from pointing.run.directory import RunDirectory
-from pointing.run.experiment import TICK_START_FIELDS, Experiment, Learner, World
+from pointing.run.experiment import TICK_START_FIELDS, Experiment, World
 from pointing.run.state import RunState
+from pointing.run.trace import LearnerTrace
 from pointing.run.view import ViewFile
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
 from pointing.setup.build_vision import vision_params

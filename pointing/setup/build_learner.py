@@ -7,8 +7,8 @@ import numpy as np
 from pointing.learner.attempt import AttemptPolicy
 from pointing.learner.habituation import Habituation, Saturation
 from pointing.learner.mran import MRAN
+from pointing.learner.parts import Learner, LearnerParams
 from pointing.learner.sensorimotor import SensorimotorMap
-from pointing.run.experiment import Learner, LearnerParams
 from pointing.setup.config import Config, in_si
 
 

@@ -11,8 +11,8 @@ import tomli_w
 
 from hal.config_schema import ConfigError
 from hal.files import atomic_write_text
-from pointing.cli.flags import int_of
 from pointing.setup.config import Config, as_dict, config_hash, load
+from pointing.setup.flags import int_of
 
 DEFAULTS = "defaults"  # `--config defaults`: the built-in defaults, as `pointing run` without --config
 FIXED = "config.toml"  # DIR/<label>/config.toml: the config every run of that label is started with

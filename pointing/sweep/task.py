@@ -1,9 +1,9 @@
 """One run of a sweep, made by `pointing run` itself, and what the sweep keeps of it.
 
-The run is `pointing.cli.main.main(["run", ...])` in the main thread of a process of its
-own, `python -m pointing.sweep.task` (`Started`): the very code path, error boundary and
-exit codes of `pointing run --config F --seed N --out D` (or `--resume D`), with its output
-going to a log beside the run directory. The runner notes SIGINT / SIGTERM with signal
+The run is `pointing.run.launch` in the main thread of a process of its own, `python -m
+pointing.sweep.task` (`Started`), ended by `pointing.exits.boundary`: the very code path,
+error boundary and exit codes of `pointing run --config F --seed N --out D` (or `--resume
+D`), with its output going to a log beside the run directory. The runner notes SIGINT / SIGTERM with signal
 handlers, which only a main thread may install; the local engine starts the processes
 itself, a Dask worker (whose tasks run on threads) through `run_isolated`.
 """
@@ -26,7 +26,9 @@ from typing import Any
 
 from hal.config_schema import ConfigError, shorten
 from hal.files import atomic_write_text
+from pointing import exits, logs
 from pointing.run.directory import RunDirectory
+from pointing.run.launch import RunRequest
 from pointing.setup.config import as_dict, load
 from pointing.sweep.plan import Task
 from pointing.sweep.stop import STOPS
@@ -119,9 +121,9 @@ def run(task: Task) -> dict[str, Any]:
         resume = directory.checkpoint.exists()
         if not resume:
             _clear_unstarted(directory)
-        argv = ["run", "--resume", task.run_dir] if resume else \
-            ["run", "--seed", str(task.seed), "--out", task.run_dir, "--config", task.config]
-        code, error = _main_logged(argv, Path(task.log))
+        request = RunRequest(resume=directory.path) if resume else \
+            RunRequest(seed=task.seed, out=directory.path, config=Path(task.config))
+        code, error = _launch_logged(request, Path(task.log))
     except OSError as exc:  # the sweep's folder itself cannot be written: say so for this run
         return unwritable(task, exc)
     except ConfigError as exc:  # the sweep's fixed copy of the config was removed or spoilt under it
@@ -164,20 +166,27 @@ def _clear_unstarted(directory: RunDirectory) -> None:
         directory.file(name).unlink(missing_ok=True)
 
 
-def _main_logged(argv: list[str], log: Path) -> tuple[int, str | None]:
-    """`pointing` with these arguments, its stdout and stderr appended to `log`; the exit code
-    and the one line it ended with, if it said one."""
-    from pointing.cli.main import main  # the command's own code, imported in the process that runs it
+def _launch_logged(request: RunRequest, log: Path) -> tuple[int, str | None]:
+    """The run `pointing run` would make of `request`, through the same boundary, its stdout
+    and stderr appended to `log`; the exit code and the one line it ended with, if it said one."""
+    from pointing.run import launch  # the run's own code, imported in the process that runs it
 
     log.parent.mkdir(parents=True, exist_ok=True)
     start = log.stat().st_size if log.exists() else 0
     with _output_to(log):
-        print(f"$ pointing {' '.join(argv)}", flush=True)
-        code = main(argv)
+        print(f"$ pointing run {_as_flags(request)}", flush=True)
+        code = exits.boundary(lambda: launch.launch(launch.prepare(request)))
     with open(log, "rb") as handle:
         handle.seek(start)
         said = [line for line in handle.read().decode("utf-8", "replace").splitlines() if line.startswith("pointing: ")]
     return code, shorten(said[-1].removeprefix("pointing: ")) if said else None
+
+
+def _as_flags(request: RunRequest) -> str:
+    """The request as `pointing run`'s flags, for the log (what a person would type to repeat it)."""
+    if request.resume is not None:
+        return f"--resume {request.resume}"
+    return f"--seed {request.seed} --out {request.out} --config {request.config}"
 
 
 @contextmanager
@@ -310,6 +319,7 @@ def _main(argv: list[str]) -> None:
     last line of stdout."""
     # A Dask worker may have been started ignoring Ctrl-C (`engines`); the run is told with it.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    logs.configure()
     die_with_parent(int(argv[1]) if len(argv) > 1 else None)
     result = run(Task(**json.loads(argv[0])))
     # A stop that comes now is too late for the run, and must not cut off what is said of it.

@@ -33,9 +33,9 @@ from hal.config_schema import ConfigError
 from hal.lab.camera_options import FileCameraOptions
 from hal.registry import BACKENDS, backend
 from pointing.cli.main import main
-from pointing.record.replay import _changed
 from pointing.run import figures
 from pointing.run.directory import RunDirectory
+from pointing.run.replay import _changed
 from pointing.setup.calibrated import MOVING, ZERO_OFFSETS, apply
 from pointing.setup.config import Config, as_dict, config_hash, derive, load, section_defaults
 

@@ -184,7 +184,7 @@ def test_a_resume_whose_devices_do_not_open_lets_the_next_resume_write(tmp_path,
 def test_a_fault_in_the_evaluation_lets_the_resume_evaluate_again(tmp_path, monkeypatch):
     """The evaluation's device fault ends the session: its lock goes with it (one process, as a
     sweep's worker), and `run --resume` evaluates the last checkpoint again."""
-    import pointing.cli.run_cmd as run_cmd
+    import pointing.run.launch as launch
     from hal.errors import DeviceFault
     from pointing.cli.main import main
 
@@ -193,7 +193,7 @@ def test_a_fault_in_the_evaluation_lets_the_resume_evaluate_again(tmp_path, monk
     def unplugged(*args, **kwargs):
         raise DeviceFault("camera", "gone during the evaluation")
 
-    monkeypatch.setattr(run_cmd.Evaluation, "run", unplugged)
+    monkeypatch.setattr(launch.Evaluation, "run", unplugged)
     assert main(["run", "--config", str(quick_config(tmp_path)), "--out", str(run)]) == 1
     # the session is kept whole; its evaluation recorded as what became of it
     owed = metrics(run)["evaluation"]
@@ -208,7 +208,7 @@ def test_a_fault_in_the_evaluation_lets_the_resume_evaluate_again(tmp_path, monk
 def test_a_run_stopped_in_its_evaluation_and_resumed_replays_as_identical(tmp_path, monkeypatch):
     """The resume from the run's last checkpoint repeats no tick, so the first recording is
     stitched whole (it used to be cut at the last tick: "the recording ends here")."""
-    import pointing.cli.run_cmd as run_cmd
+    import pointing.run.launch as launch
     from pointing.cli.main import main
 
     run = tmp_path / "run"
@@ -216,7 +216,7 @@ def test_a_run_stopped_in_its_evaluation_and_resumed_replays_as_identical(tmp_pa
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(run_cmd.Evaluation, "run", interrupted)
+    monkeypatch.setattr(launch.Evaluation, "run", interrupted)
     assert main(["run", "--config", str(quick_config(tmp_path)), "--out", str(run)]) == 130
     assert metrics(run)["evaluation"]["status"] == "stopped"
     monkeypatch.undo()

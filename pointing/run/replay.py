@@ -24,13 +24,13 @@ from hal.config_schema import ConfigError, read_toml
 from hal.registry import BACKEND_SECTIONS
 from pointing.record import topics
 from pointing.record.codec import plain, without_nulls
-from pointing.record.learner import LearnerTrace
 from pointing.record.playback import Call, Diverged, Tape, TapeArm, TapeDemonstrator, TapeEyes, TapeWorld
 from pointing.record.reading import Segment, read_session
 from pointing.run import checkpoint as ckpt
 from pointing.run.directory import RunDirectory
 from pointing.run.experiment import Experiment
 from pointing.run.state import RunState
+from pointing.run.trace import LearnerTrace
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
 from pointing.setup.config import Config, arm_spec, as_dict, config_hash, derive
 

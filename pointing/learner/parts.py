@@ -1,0 +1,44 @@
+"""What a learner is made of and the parameters its experiment runs with, as plain typed
+objects: `pointing.setup` builds them from the config, `pointing.run` runs them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pointing.learner.attempt import AttemptPolicy
+from pointing.learner.habituation import Habituation, Saturation
+from pointing.learner.sensorimotor import SensorimotorMap
+
+__all__ = ["Learner", "LearnerParams"]
+
+
+@dataclass(frozen=True)
+class LearnerParams:
+    episodes: int
+    max_attempts: int
+    max_stimuli: int
+    replay_passes: int
+    reach_replay_passes: int
+    checkpoint_every: int
+    cover_threshold_px: float
+    rest_pose: tuple[float, float]
+    rest_radius_px: float
+    rehearsal_per_pattern: int
+    line_samples: int
+    line_span: tuple[float, float]
+    eye_px: tuple[float, float] | None  # None: the line runs from the hand through the object
+    babbling_novelty: str  # "error": ||e|| > e1 is novel; "grew": only growth is
+    rehearsal_nearest: int
+    at_limit: float  # rad: a joint this near a limit is a censored target
+    capture_retries: int = 3
+    trajectories_kept: int = 30
+
+
+@dataclass
+class Learner:
+    """The learned parts: the hand-eye map, the attempt module, the excitation."""
+
+    sensorimotor: SensorimotorMap
+    policy: AttemptPolicy
+    habituation: Habituation
+    saturation: Saturation
