@@ -12,7 +12,7 @@ that opens none imports none.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -56,21 +56,29 @@ class Robot:
     truth: GroundTruth | None = None
     resumable: Resumable | None = None
     hands: Hands | None = None  # a simulated person's (homing under --auto); a lab's person is asked
-    extras: dict[str, Any] = field(default_factory=dict)
+    # What else the backend opened (a world, an emulator, a bus), closed after the devices, in order.
+    on_close: list[Callable[[], None]] = field(default_factory=list)
 
     def identity(self) -> dict[str, str]:
         """The devices this robot is made of, as a calibration file records them."""
         return {"backend": self.name, **self.arm.identity(), **self.camera.identity()}
 
     def close(self) -> None:
+        """Close the devices, then what the backend opened beside them. A device that fails to
+        close does not keep the rest open; a failing hook raises once every hook has run."""
         for device in (self.arm, self.camera):
             try:
                 device.close()
             except Exception:  # noqa: BLE001 - close everything even if one fails
                 pass
-        closer = self.extras.get("close")
-        if callable(closer):
-            closer()
+        failed: BaseException | None = None
+        for hook in self.on_close:
+            try:
+                hook()
+            except Exception as exc:  # noqa: BLE001 - the others still close; the first failure is raised
+                failed = failed or exc
+        if failed is not None:
+            raise failed
 
     def __enter__(self) -> Robot:
         return self

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 from hal.demonstrator import Demonstrator
 from hal.lab.keyboard_demonstrator import KeyboardDemonstrator
@@ -16,9 +16,12 @@ from sim_backend.demonstrator import ScriptedDemonstrator, SimStagehand
 from sim_backend.hands import SimHands
 from sim_backend.options import Options
 from sim_backend.resume import SimResumable
+from sim_backend.robots import SimRobot
 from sim_backend.world import SimWorld
 
 __all__ = ["Options", "assemble", "open_robot"]
+
+RobotT = TypeVar("RobotT", bound=SimRobot)
 
 
 def assemble(
@@ -30,24 +33,28 @@ def assemble(
     *,
     close: Callable[[], None] | None = None,
     resumable: Callable[[SimWorld, ScriptedDemonstrator], Any] = SimResumable,
-    extras: dict[str, Any] | None = None,
     moved_by_hand: Callable[[], None] | None = None,
-) -> Robot:
+    robot: Callable[..., RobotT] = SimRobot,  # type: ignore[assignment]
+    **fields: Any,
+) -> RobotT:
     """The robot around a world and an arm that lives in it: the sim camera, the scripted
     demonstrator (or, in a rehearsal, the person at the keyboard with the scripted one's hands),
-    the world as ground truth, and snapshots. Shared by every sim-world backend."""
+    the world as ground truth, and snapshots. Shared by every sim-world backend: `robot` is
+    the class it makes (`SimRobot`, or `EmulatedRobot` with its `fields`)."""
     scripted = ScriptedDemonstrator(spec, world, options)
     demonstrator: Demonstrator = scripted
     if spec.person is not None:
         demonstrator = KeyboardDemonstrator(spec=spec.person, stagehand=SimStagehand(scripted))
-    return Robot(
+    return robot(
         arm=arm,
         camera=SimCamera(world, clock),
         demonstrator=demonstrator,
         truth=world,
         resumable=resumable(world, scripted),
         hands=SimHands(world, moved_by_hand),
-        extras={"close": close or world.close, "world": world, **(extras or {})},
+        on_close=[close or world.close],
+        world=world,
+        **fields,
     )
 
 

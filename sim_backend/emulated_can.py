@@ -47,6 +47,7 @@ from sim_backend.demonstrator import ScriptedDemonstrator
 from sim_backend.options import DriveEmulatorOptions as EmulatorOptions
 from sim_backend.options import Options
 from sim_backend.resume import SimResumable
+from sim_backend.robots import EmulatedRobot
 from sim_backend.world import SimWorld
 
 __all__ = ["DriveBridge", "EmulatorOptions", "Options", "open_robot"]
@@ -288,7 +289,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             spec, options, world, clock, safe, close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             moved_by_hand=bridge.moved_by_hand,
-            extras={"emulator": emulator, "bridge": bridge, "cia402": arm},
+            robot=EmulatedRobot, emulator=emulator, lab_arm=arm, bridge=bridge,
         )
     except Exception:
         if emulator is not None:

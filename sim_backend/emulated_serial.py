@@ -39,6 +39,7 @@ from sim_backend.demonstrator import ScriptedDemonstrator
 from sim_backend.options import ChainEmulatorOptions as EmulatorOptions
 from sim_backend.options import Options
 from sim_backend.resume import SimResumable
+from sim_backend.robots import EmulatedRobot
 from sim_backend.world import SimWorld
 
 __all__ = ["EmulatorOptions", "Options", "ServoBridge", "open_robot"]
@@ -190,7 +191,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             moved_by_hand=bridge.push_present,
-            extras={"emulator": emulator, "bridge": bridge, "dynamixel": dynamixel},
+            robot=EmulatedRobot, emulator=emulator, lab_arm=dynamixel, bridge=bridge,
         )
     except Exception:
         if emulator is not None:

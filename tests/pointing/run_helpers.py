@@ -178,7 +178,7 @@ def move_and_compare_with_the_sim(robot, goal_deg, atol_deg: float):
 
     import numpy as np
 
-    emulator, world = robot.extras["emulator"], robot.extras["world"]
+    emulator, world = robot.emulator, robot.world
     robot.arm.configure()
     robot.arm.activate()
     goal = np.radians(goal_deg)
@@ -186,7 +186,7 @@ def move_and_compare_with_the_sim(robot, goal_deg, atol_deg: float):
     truth, _ = world.arm.read()
     assert np.all(np.abs(truth - goal) <= robot.arm.safety.arrival_tolerance)
     assert np.allclose(result.state.positions, truth, atol=math.radians(atol_deg))
-    assert robot.extras["bridge"].steps > 0
+    assert robot.bridge.steps > 0
     return emulator
 
 

@@ -46,7 +46,7 @@ class _Truth:
     """Where the world says the balls' centres are, in pixels, and the image scale there."""
 
     def __init__(self, robot: Robot, spec: RobotSpec, options: Options) -> None:
-        self.world = robot.extras["world"]
+        self.world = robot.world
         self.plane_height = spec.arm.plane_height
         self.object_radius = options.object_radius_m
         self.fingertip_radius = options.fingertip_radius_m

@@ -22,7 +22,7 @@ def test_registry_opens_the_sim_robot_unconfigured() -> None:
         assert isinstance(robot.arm, SafeArm) and isinstance(robot.arm.arm, SimArm)
         assert isinstance(robot.camera, SimCamera)
         assert isinstance(robot.demonstrator, ScriptedDemonstrator)
-        assert isinstance(robot.truth, SimWorld) and robot.extras["world"] is robot.truth
+        assert isinstance(robot.truth, SimWorld) and robot.world is robot.truth
         assert robot.arm.state is LifecycleState.UNCONFIGURED
         assert robot.camera.state is LifecycleState.UNCONFIGURED
         assert robot.arm.arm.clock is robot.camera.clock

@@ -22,7 +22,7 @@ def _trajectory():
         robot.arm.activate()
         states = [robot.arm.move_to(np.radians(goal)).state.positions
                   for goal in ([50.0, 140.0], [90.0, 100.0])]
-        return np.array(states), robot.extras["world"].time
+        return np.array(states), robot.world.time
 
 
 def test_set_points_on_the_bus_move_the_physics_and_position_actual_follows():
@@ -40,7 +40,7 @@ def test_runs_repeat_step_for_step():
 
 def test_a_stuck_joint_becomes_a_device_fault_and_the_arm_stops():
     with _robot() as robot:
-        emulator = robot.extras["emulator"]
+        emulator = robot.emulator
         robot.arm.configure()
         robot.arm.activate()
         emulator[2].faults.stuck = True
@@ -54,7 +54,7 @@ def test_a_stuck_joint_becomes_a_device_fault_and_the_arm_stops():
 
 def test_a_set_point_queued_behind_an_unacknowledged_one_is_what_the_drives_move_to():
     with _robot() as robot:
-        emulator, arm = robot.extras["emulator"], robot.extras["cia402"]
+        emulator, arm = robot.emulator, robot.lab_arm
         robot.arm.configure()
         robot.arm.activate()
         robot.arm.clock.sleep(0.01)
@@ -113,9 +113,9 @@ OFFSETS = [1234, -2345, 0, 0, 0, 0]
 def test_homing_makes_the_reference_pose_read_its_angles(name, in_device, eds_dir):
     reference = {"j1": np.radians(90.0), "j2": np.radians(150.0)}
     with _with_dictionary(write_dictionary(name, eds_dir), encoder_offset_counts=OFFSETS) as robot:
-        world, arm = robot.extras["world"], robot.extras["cia402"]
+        world, arm = robot.world, robot.lab_arm
         world.arm.reset(np.array([reference["j1"], reference["j2"]]))
-        robot.extras["bridge"].push_actual()
+        robot.bridge.push_actual()
         robot.arm.configure()
         before = robot.arm.read().positions
         assert not np.allclose(before, [reference["j1"], reference["j2"]], atol=1e-3)  # unhomed

@@ -23,8 +23,8 @@ def test_five_percent_dropped_replies_are_retried_not_fatal():
         robot.arm.activate()
         for goal_deg in ([40.0, 100.0], [100.0, 170.0], [70.0, 120.0]):
             robot.arm.move_to(np.radians(goal_deg))
-        dynamixel = robot.extras["dynamixel"]
-        assert robot.extras["emulator"].faults.injected["dropped"] > 0
+        dynamixel = robot.lab_arm
+        assert robot.emulator.faults.injected["dropped"] > 0
         assert dynamixel.stats.retries > 0 and dynamixel.counters.device_faults == 0
         # a sync read whose retries all lost one of six replies was recovered by single reads
         assert dynamixel.counters.sync_read_fallbacks == dynamixel.stats.failures

@@ -68,7 +68,7 @@ def test_a_full_run_with_five_percent_dropped_replies_finishes(tmp_path, monkeyp
     # Every session's and the evaluation's own robot: lost replies were counted and retried
     # (most seen at once, when a later servo of the sync read answered); only the faults the
     # resumes met became faults.
-    assert sum(robot.extras["emulator"].faults.injected["dropped"] for robot in robots) > 0
+    assert sum(robot.emulator.faults.injected["dropped"] for robot in robots) > 0
     for counter in ("timeouts", "skipped_replies", "retries"):
-        assert sum(getattr(robot.extras["dynamixel"].stats, counter) for robot in robots) > 0
-    assert sum(robot.extras["dynamixel"].counters.device_faults for robot in robots) == resumes
+        assert sum(getattr(robot.lab_arm.stats, counter) for robot in robots) > 0
+    assert sum(robot.lab_arm.counters.device_faults for robot in robots) == resumes

@@ -18,7 +18,7 @@ def test_homing_on_serial_emu_cancels_random_encoder_offsets():
     rng = random.Random(11)
     offsets = [rng.choice([-1, 1]) * rng.randint(30, 500) for _ in range(2)] + [0, 0, 0, 0]
     with open_backend_named("serial-emu", {"sim": {"dynamixel": {"encoder_offset_ticks": offsets}}}) as robot:
-        world, arm = robot.extras["world"], robot.arm
+        world, arm = robot.world, robot.arm
         arm.configure()
         truth, _ = world.arm.read()  # the person holds the arm where the physics has it
         assert np.all(np.abs(arm.read().positions - truth) > math.radians(2.0))

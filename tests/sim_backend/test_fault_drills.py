@@ -92,7 +92,7 @@ def test_an_emulated_arm_drill_silences_the_line_and_the_protocol_code_reports_i
 
 def test_a_repeated_session_draws_the_serial_emu_line_noise_afresh():
     with open_backend_named("serial-emu", {"sim": {"dynamixel": {"fault_seed": 7}}}) as robot:
-        faults = robot.extras["emulator"].faults
+        faults = robot.emulator.faults
         assert faults.seed == 7  # a run's first session: the seeded faults
         seeds = set()
         for _ in range(3):

@@ -370,7 +370,7 @@ def test_serial_emu_identity_is_stable_across_runs():
     for _ in range(2):
         with open_backend_named("serial-emu") as robot:
             seen.append(robot.identity())
-            assert robot.extras["emulator"].port not in seen[-1].values()
+            assert robot.emulator.port not in seen[-1].values()
     assert seen[0] == seen[1] and seen[0]["arm.port"] == "emulated" and seen[0]["backend"] == "serial-emu"
 
 
