@@ -107,8 +107,11 @@ class Context:
                              f"(about {seconds:.0f} s at the rate limit)")
 
     def ensure_active(self) -> None:
-        """Activate the arm if a step left it inactive (torque off, a stall's stop)."""
+        """Activate the arm if a step left it inactive (torque off, a stall's stop) or a
+        failed activation left it in error (made safe; it is reset and brought up again)."""
         arm = self.robot.arm
+        if arm.state is LifecycleState.ERROR:
+            arm.reset()
         if arm.state is LifecycleState.UNCONFIGURED:
             arm.configure()
         if arm.state is not LifecycleState.ACTIVE:

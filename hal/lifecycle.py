@@ -1,14 +1,23 @@
-"""The device lifecycle borrowed from ros2_control: unconfigured, inactive, active, closed.
+"""The device lifecycle borrowed from ros2_control: unconfigured, inactive, active, closed,
+and the error state a failed transition ends in.
 
 Transitions are a table, so that a backend cannot invent its own order of start-up; the
-hooks `_on_<transition>` are where a backend opens ports, enables torque and so on.
+hooks `_on_<transition>` are where a backend opens ports, enables torque and so on. A hook
+that raises (a drive that refuses to enable half-way through the arm, Ctrl-C during
+bring-up) leaves the device in ERROR after `_on_error` has made it safe: by default the
+backend's own close hook, which stops it, takes power or torque off and releases its port.
+Only `reset` leaves ERROR, for UNCONFIGURED, from which `configure` starts afresh (ros2_control's
+`on_error` and `cleanup`). A failing `close` still ends CLOSED: there is nothing left to try.
 """
 
 from __future__ import annotations
 
+import logging
 from enum import Enum
 
 from hal.errors import LifecycleError
+
+log = logging.getLogger(__name__)
 
 
 class LifecycleState(str, Enum):
@@ -16,6 +25,7 @@ class LifecycleState(str, Enum):
     INACTIVE = "inactive"
     ACTIVE = "active"
     CLOSED = "closed"
+    ERROR = "error"  # a transition failed; the device was made safe; only reset() leaves it
 
 
 # transition name -> (states it may start from, state it ends in)
@@ -23,8 +33,10 @@ TRANSITIONS: dict[str, tuple[frozenset[LifecycleState], LifecycleState]] = {
     "configure": (frozenset({LifecycleState.UNCONFIGURED}), LifecycleState.INACTIVE),
     "activate": (frozenset({LifecycleState.INACTIVE}), LifecycleState.ACTIVE),
     "deactivate": (frozenset({LifecycleState.ACTIVE}), LifecycleState.INACTIVE),
+    "reset": (frozenset({LifecycleState.ERROR}), LifecycleState.UNCONFIGURED),
     "close": (
-        frozenset({LifecycleState.UNCONFIGURED, LifecycleState.INACTIVE, LifecycleState.ACTIVE}),
+        frozenset({LifecycleState.UNCONFIGURED, LifecycleState.INACTIVE, LifecycleState.ACTIVE,
+                   LifecycleState.ERROR}),
         LifecycleState.CLOSED,
     ),
 }
@@ -52,8 +64,22 @@ class Lifecycle:
                 f"cannot {name} while {self._state.value} "
                 f"(allowed from: {', '.join(sorted(s.value for s in sources))})",
             )
-        getattr(self, f"_on_{name}")()
+        try:
+            getattr(self, f"_on_{name}")()
+        except BaseException:
+            if name == "close":
+                self._state = LifecycleState.CLOSED
+            else:
+                self._fail(name)
+            raise
         self._state = target
+
+    def _fail(self, transition: str) -> None:
+        self._state = LifecycleState.ERROR
+        try:
+            self._on_error()
+        except Exception:  # noqa: BLE001 - the transition's own error is the one to report
+            log.exception("%s: making the device safe after a failed %s also failed", self.device_name, transition)
 
     def configure(self) -> None:
         self._transition("configure")
@@ -66,6 +92,12 @@ class Lifecycle:
 
     def close(self) -> None:
         self._transition("close")
+
+    def reset(self) -> None:
+        """Leave ERROR for UNCONFIGURED; `configure` then starts afresh.
+
+        Raises LifecycleError when the device is not in ERROR."""
+        self._transition("reset")
 
     def require(self, *states: LifecycleState, action: str) -> None:
         if self._state not in states:
@@ -86,6 +118,13 @@ class Lifecycle:
         pass
 
     def _on_close(self) -> None:
+        pass
+
+    def _on_error(self) -> None:
+        """Make the device safe after a failed transition: its close hook by default."""
+        self._on_close()
+
+    def _on_reset(self) -> None:
         pass
 
     def __enter__(self):

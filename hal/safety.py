@@ -130,6 +130,14 @@ class SafeArm:
             self.arm.deactivate()
             self._watchdog_armed = False
 
+    def reset(self) -> None:
+        """Leave the error state a failed transition left the backend in, for UNCONFIGURED
+        (configure and activate again). The e-stop latch is not touched: `reset_estop` is
+        its own act. Raises LifecycleError when the backend is not in ERROR."""
+        with self._lock:
+            self.arm.reset()
+            self._watchdog_armed = False
+
     def motion(self) -> Motion | None:
         """The motion state now (None before the first activation)."""
         with self._lock:

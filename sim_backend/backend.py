@@ -34,6 +34,7 @@ def assemble(
     close: Callable[[], None] | None = None,
     resumable: Callable[[SimWorld, ScriptedDemonstrator], Any] = SimResumable,
     moved_by_hand: Callable[[], None] | None = None,
+    powered: Callable[[], bool] | None = None,
     robot: Callable[..., RobotT] = SimRobot,  # type: ignore[assignment]
     **fields: Any,
 ) -> RobotT:
@@ -54,6 +55,7 @@ def assemble(
         hands=SimHands(world, moved_by_hand),
         on_close=[close or world.close],
         world=world,
+        powered=powered or (lambda: arm.arm.enabled),
         **fields,
     )
 

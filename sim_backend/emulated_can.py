@@ -36,7 +36,7 @@ from typing import Any
 import can
 import numpy as np
 
-from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock
+from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock, State
 from firmware_iface.cia402.client import JointScaling
 from hal.lab.cia402_arm import Cia402Arm
 from hal.registry import Robot, RobotSpec
@@ -54,6 +54,9 @@ __all__ = ["DriveBridge", "EmulatorOptions", "Options", "open_robot"]
 
 _channels = itertools.count()
 EMULATOR_TICK_S = 0.01  # the drives' motion and supervision step, s of simulated time
+
+# The states with the drive's power stage on (CiA 402): what a failed transition must not leave.
+POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
 
 
 class _CountingBus:
@@ -289,6 +292,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             spec, options, world, clock, safe, close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             moved_by_hand=bridge.moved_by_hand,
+            powered=lambda: any(drive.state in POWERED for drive in emulator.drives.values()),
             robot=EmulatedRobot, emulator=emulator, lab_arm=arm, bridge=bridge,
         )
     except Exception:

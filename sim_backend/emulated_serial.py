@@ -191,6 +191,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             moved_by_hand=bridge.push_present,
+            powered=lambda: any(servo.get("torque_enable") for servo in emulator.servos),
             robot=EmulatedRobot, emulator=emulator, lab_arm=dynamixel, bridge=bridge,
         )
     except Exception:

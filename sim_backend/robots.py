@@ -3,6 +3,7 @@ wizard's `--auto` look into, as typed fields instead of a dictionary of anything
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -18,9 +19,13 @@ BridgeT = TypeVar("BridgeT")
 
 @dataclass(kw_only=True)
 class SimRobot(Robot):
-    """A robot in the PyBullet world: `world` is the world itself (also its ground truth)."""
+    """A robot in the PyBullet world: `world` is the world itself (also its ground truth);
+    `powered()` says whether the arm's power stage is on as the device itself reports it (the
+    simulated arm's enable, the emulated servos' torque, the emulated drives' state), which
+    the contract suite checks after a failed transition."""
 
     world: SimWorld
+    powered: Callable[[], bool]
 
 
 @dataclass(kw_only=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hal.errors import EStopLatchedError, LifecycleError, UnsafeCommandError, WatchdogError
+from hal.errors import DeviceFault, EStopLatchedError, LifecycleError, UnsafeCommandError, WatchdogError
 from hal.lifecycle import LifecycleState
 
 
@@ -157,3 +157,60 @@ def test_below_the_safety_layer_nothing_clips(active_arm):
     # unit conversion (radians to counts or ticks) it must still be accepted.
     backend.command(np.array([lim1.upper, lim2.lower]))
     backend.command(np.array([lim1.lower, lim2.upper]))
+
+
+def _fails_half_way(monkeypatch, device, hook: str) -> None:
+    """The device's own `hook` runs whole (drives switched on, torque on), then the
+    transition fails: the worst moment, with the devices half-enabled."""
+    real = getattr(device, hook)
+
+    def half_way() -> None:
+        real()
+        raise DeviceFault(device.device_name, f"{hook}: the last drive refused (injected)")
+
+    monkeypatch.setattr(device, hook, half_way)
+
+
+def _assert_safe_in_error(robot) -> None:
+    arm = robot.arm
+    assert arm.state is LifecycleState.ERROR
+    assert not arm.arm.enabled
+    powered = getattr(robot, "powered", None)  # what the (emulated) device itself says
+    if powered is not None:
+        assert not powered(), "a failed transition left the power stage on"
+    for refused in (lambda: arm.command(np.zeros(2)), arm.read, arm.activate, arm.configure, arm.deactivate):
+        with pytest.raises(LifecycleError, match="while error"):
+            refused()
+
+
+def test_a_failed_activation_leaves_the_devices_safe_in_error_until_reset(robot, monkeypatch):
+    arm = robot.arm
+    arm.configure()
+    _fails_half_way(monkeypatch, arm.arm, "_on_activate")
+    with pytest.raises(DeviceFault, match="injected"):
+        arm.activate()
+    _assert_safe_in_error(robot)
+    monkeypatch.undo()  # the drive answers again
+    arm.reset()
+    assert arm.state is LifecycleState.UNCONFIGURED
+    arm.configure()
+    arm.activate()
+    start = arm.read().positions
+    goal = np.clip(start + np.radians([3.0, -3.0]), *np.array([[lim.lower for lim in arm.limits],
+                                                               [lim.upper for lim in arm.limits]]))
+    assert np.allclose(arm.move_to(goal).state.positions, goal, atol=math.radians(1.0))
+
+
+def test_a_failed_configure_is_an_error_too_and_reset_starts_afresh(robot, monkeypatch):
+    arm = robot.arm
+    _fails_half_way(monkeypatch, arm.arm, "_on_configure")
+    with pytest.raises(DeviceFault, match="injected"):
+        arm.configure()
+    _assert_safe_in_error(robot)
+    with pytest.raises(LifecycleError, match="cannot reset while"):
+        robot.camera.reset()  # only a device in error resets
+    monkeypatch.undo()
+    arm.reset()
+    arm.configure()
+    arm.activate()
+    assert arm.state is LifecycleState.ACTIVE

@@ -123,7 +123,9 @@ def test_a_joint_a_hair_past_its_limit_activates_held_at_the_limit():
     bare.configure()
     with pytest.raises(UnsafeCommandError, match=r"j1 target 110\.2000 deg outside the limits"):
         bare.activate()
-    assert bare.state is LifecycleState.INACTIVE
+    assert bare.state is LifecycleState.ERROR  # a failed transition: safe, until reset()
+    bare.reset()
+    assert bare.state is LifecycleState.UNCONFIGURED
 
 
 # --- the motion state a stopped run keeps ----------------------------------------------------

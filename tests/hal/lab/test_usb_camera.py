@@ -271,6 +271,8 @@ def test_wrong_size_refused_naming_device_and_field(video):
         cam.configure()
     assert err.value.source == "usb:2" and err.value.key == "width"
     assert "640 x 480" in str(err.value) and "320 x 240" in str(err.value)
+    assert cam.state.value == "error"  # released, until reset() lets configure try again
+    cam.reset()
     assert cam.state.value == "unconfigured"
 
 
