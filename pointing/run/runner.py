@@ -224,7 +224,7 @@ class Runner:
         motion = None if document.motion is None else Motion(document.motion.setpoint, document.motion.sent_at_s)
         return self._run(learner, state, rng, world_snapshot=document.world, motion=motion, resumed=True)
 
-    # --- the loop ----------------------------------------------------------------------
+    # --- a session: bring-up, the loop, the finish ------------------------------------------
     def _run(self, learner: Learner, state: RunState, rng: np.random.Generator,
              world_snapshot: dict[str, Any] | None, robot: Robot | None = None, *,
              motion: Motion | None = None, resumed: bool = False) -> RunOutcome:
@@ -235,69 +235,10 @@ class Runner:
             except BaseException:
                 self.directory.close()  # the run's lock and log go with the session that failed to open
                 raise
-        drills = robot.truth if isinstance(robot.truth, FaultDrills) else None
         self.listener = robot.demonstrator
         try:
-            self._start_recording(robot, state, resumed)
-            if resumed and drills is not None:
-                drills.fresh_noise()  # this session repeats what the one before did, not its line noise
-            if robot.arm.state is LifecycleState.UNCONFIGURED:
-                robot.arm.configure()
-                robot.camera.configure()
-            restored = world_snapshot is not None and robot.resumable is not None
-            if restored:
-                assert world_snapshot is not None and robot.resumable is not None
-                robot.resumable.restore(world_snapshot)
-            robot.arm.activate()
-            moving = motion is not None and isinstance(robot.arm, SafeArm) and robot.arm.restore_motion(motion)
-            if resumed:
-                self._event(state, "resumed", {"world_restored": restored, "motion_restored": moving})
-            # Each session says which devices it ran on and what configure adapted to them:
-            # a resumed session may run on a drive with another dictionary or firmware.
-            self._event(state, "devices", {"identity": robot.identity(), "negotiated": robot.arm.negotiated()})
-            view = ViewFile(self.directory.file(VIEW)) if has_person(self.config) else None
-            eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s,
-                        show=view)
-            params = learner_params(self.config, eye_px(self.config, robot))
-            self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
-                                                "eye_px": None if params.eye_px is None else list(params.eye_px)})
-            experiment = Experiment(*self._recorded(robot, eyes), learner, params, state, rng,
-                                    log=lambda kind, data: self._event(state, kind, data))
-            trace = LearnerTrace()
-            robot.demonstrator.observe({
-                "kind": "run", "tick": state.tick, "stage": state.stage, "episode": state.episode,
-                "episodes": params.episodes, "view": None if view is None else str(view.path),
-                "live": None if self.recorder is None or self.recorder.live_port is None
-                else f"ws://127.0.0.1:{self.recorder.live_port}"})
-            if resumed and not restored:
-                experiment.put_back_the_world()
-            if state.tick == 0:
-                self._checkpoint(robot, experiment, started)
-            with _signals_noted() as signals:
-                while not experiment.done:
-                    start = self._tick_start(robot, experiment)
-                    if signals:
-                        self._stop(robot, experiment, started, signals[0], start)
-                    try:
-                        if drills is not None:
-                            drills.at_tick(state.tick)
-                        trace.start(experiment)
-                        due = experiment.tick()
-                        if self.recorder is not None:
-                            self.recorder.learner(trace.after(experiment))
-                    except HalError as exc:
-                        self._fault(robot, experiment, started, exc, start)
-                        raise
-                    except _Interrupted:
-                        self._stop(robot, experiment, started, signals[0], start, mid_tick=True)
-                    if self.on_tick is not None:
-                        self.on_tick(experiment)
-                    if due:
-                        try:
-                            self._checkpoint(robot, experiment, started)
-                        except HalError as exc:
-                            self._fault(robot, experiment, started, exc, None)
-                            raise
+            experiment = self._bring_up(robot, learner, state, rng, world_snapshot, motion, resumed, started)
+            self._loop(robot, experiment, started)
         except BaseException:
             self.directory.close()
             raise
@@ -306,6 +247,88 @@ class Runner:
             self._stop_recording(robot)
             self.listener = None
             robot.close()
+        return self._finish(learner, state, started)
+
+    def _bring_up(self, robot: Robot, learner: Learner, state: RunState, rng: np.random.Generator,
+                  world_snapshot: dict[str, Any] | None, motion: Motion | None, resumed: bool,
+                  started: float) -> Experiment:
+        """The devices up and the world as the checkpoint holds it, the session's recording
+        open, what this session runs on logged; the experiment ready for its next tick."""
+        self._start_recording(robot, state, resumed)
+        drills = self._drills(robot)
+        if resumed and drills is not None:
+            drills.fresh_noise()  # this session repeats what the one before did, not its line noise
+        if robot.arm.state is LifecycleState.UNCONFIGURED:
+            robot.arm.configure()
+            robot.camera.configure()
+        restored = world_snapshot is not None and robot.resumable is not None
+        if restored:
+            assert world_snapshot is not None and robot.resumable is not None
+            robot.resumable.restore(world_snapshot)
+        robot.arm.activate()
+        moving = motion is not None and isinstance(robot.arm, SafeArm) and robot.arm.restore_motion(motion)
+        notify(READY=1, STATUS=f"devices up ({self.config.backend}); learning from tick {state.tick}",
+               X_POINTING_RUN=self.directory.path)
+        if resumed:
+            self._event(state, "resumed", {"world_restored": restored, "motion_restored": moving})
+        # Each session says which devices it ran on and what configure adapted to them:
+        # a resumed session may run on a drive with another dictionary or firmware.
+        self._event(state, "devices", {"identity": robot.identity(), "negotiated": robot.arm.negotiated()})
+        view = ViewFile(self.directory.file(VIEW)) if has_person(self.config) else None
+        eyes = Eyes(robot.camera, Segmenter(vision_params(self.config)), self.config.camera.max_frame_age_s,
+                    show=view)
+        params = learner_params(self.config, eye_px(self.config, robot))
+        self._event(state, "camera_model", {"input_box_px": list(learner.sensorimotor.inputs.box),
+                                            "eye_px": None if params.eye_px is None else list(params.eye_px)})
+        experiment = Experiment(*self._recorded(robot, eyes), learner, params, state, rng,
+                                log=lambda kind, data: self._event(state, kind, data))
+        robot.demonstrator.observe({
+            "kind": "run", "tick": state.tick, "stage": state.stage, "episode": state.episode,
+            "episodes": params.episodes, "view": None if view is None else str(view.path),
+            "live": None if self.recorder is None or self.recorder.live_port is None
+            else f"ws://127.0.0.1:{self.recorder.live_port}"})
+        if resumed and not restored:
+            experiment.put_back_the_world()
+        if state.tick == 0:
+            self._checkpoint(robot, experiment, started)
+        return experiment
+
+    def _loop(self, robot: Robot, experiment: Experiment, started: float) -> None:
+        """Tick until the experiment is done: a signal stops it at the next tick boundary
+        (or at the person's prompt), a device fault inside a tick checkpoints the tick's start,
+        a due checkpoint is written with the arm at rest."""
+        drills = self._drills(robot)
+        trace = LearnerTrace()
+        state = experiment.state
+        with _signals_noted() as signals:
+            while not experiment.done:
+                start = self._tick_start(robot, experiment)
+                if signals:
+                    self._stop(robot, experiment, started, signals[0], start)
+                try:
+                    if drills is not None:
+                        drills.at_tick(state.tick)
+                    trace.start(experiment)
+                    due = experiment.tick()
+                    if self.recorder is not None:
+                        self.recorder.learner(trace.after(experiment))
+                except HalError as exc:
+                    self._fault(robot, experiment, started, exc, start)
+                    raise
+                except _Interrupted:
+                    self._stop(robot, experiment, started, signals[0], start, mid_tick=True)
+                if self.on_tick is not None:
+                    self.on_tick(experiment)
+                if due:
+                    try:
+                        self._checkpoint(robot, experiment, started)
+                    except HalError as exc:
+                        self._fault(robot, experiment, started, exc, None)
+                        raise
+
+    def _finish(self, learner: Learner, state: RunState, started: float) -> RunOutcome:
+        """Learning is over and the devices closed: the evaluation, then the metrics (written
+        whatever became of the evaluation), then the run's lock and log released."""
         try:
             if self.on_learned is not None:
                 self.on_learned(self._metrics(state, started, None))
@@ -326,6 +349,10 @@ class Runner:
             # and `run --resume` evaluates the last checkpoint again.
             self.directory.close()
         return RunOutcome(self.directory, result)
+
+    @staticmethod
+    def _drills(robot: Robot) -> FaultDrills | None:
+        return robot.truth if isinstance(robot.truth, FaultDrills) else None
 
     # --- the session's recording (pointing.record; imported only when it records) -------------
     def _start_recording(self, robot: Robot, state: RunState, resumed: bool) -> None:
