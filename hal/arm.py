@@ -62,24 +62,113 @@ class ArmInterface(Protocol):
     @property
     def trips(self) -> int: ...
 
-    def identity(self) -> dict[str, str]: ...
-    def negotiated(self) -> dict[str, str]: ...
-    def configure(self) -> None: ...
-    def activate(self) -> None: ...
-    def deactivate(self) -> None: ...
-    def close(self) -> None: ...
-    def reset(self) -> None: ...
-    def read(self) -> JointState: ...
-    def enable(self) -> None: ...
-    def disable(self) -> None: ...
-    def check_held(self, state: JointState | None = None) -> dict[str, float]: ...
-    def estop(self) -> None: ...
-    def reset_estop(self) -> None: ...
-    def limit(self, positions: np.ndarray) -> CommandResult: ...
-    def command(self, positions: np.ndarray) -> CommandResult: ...
+    def identity(self) -> dict[str, str]:
+        """What names this very arm (port or bus, ids, models, serials), by key. Raises nothing."""
+        ...
+
+    def negotiated(self) -> dict[str, str]:
+        """What configure chose because of what the device has, by name (empty before
+        configure). Raises nothing."""
+        ...
+
+    def configure(self) -> None:
+        """UNCONFIGURED -> INACTIVE: open the device, check it, write its firmware limits.
+
+        Raises LifecycleError (not unconfigured), DeviceFault (the device does not answer or
+        is not the one configured; the arm is then in ERROR, made safe), ConfigError (a
+        device the config cannot describe)."""
+        ...
+
+    def activate(self) -> None:
+        """INACTIVE -> ACTIVE: power on, holding the arm where it is measured (nothing jumps).
+
+        Raises LifecycleError (not inactive), EStopLatchedError (reset_estop first),
+        UnsafeCommandError (a joint stands outside its limits beyond the arrival tolerance),
+        HeldJointError, DeviceFault (a failure half-way leaves the arm in ERROR, made safe)."""
+        ...
+
+    def deactivate(self) -> None:
+        """ACTIVE -> INACTIVE: stop and take power off; reads still work.
+
+        Raises LifecycleError (not active), DeviceFault."""
+        ...
+
+    def close(self) -> None:
+        """Any state -> CLOSED: power off and release the device; closing twice is harmless.
+
+        Raises DeviceFault only when the release itself fails (the arm is CLOSED all the same)."""
+        ...
+
+    def reset(self) -> None:
+        """ERROR -> UNCONFIGURED, after a failed transition; `configure` then starts afresh.
+
+        Raises LifecycleError when the arm is not in ERROR."""
+        ...
+
+    def read(self) -> JointState:
+        """The measured joint positions (rad) with the backend clock's timestamp (s).
+
+        Raises LifecycleError (not inactive or active), DeviceFault."""
+        ...
+
+    def enable(self) -> None:
+        """Power stage on without moving (torque holds where it stands).
+
+        Raises LifecycleError (not inactive or active), DeviceFault."""
+        ...
+
+    def disable(self) -> None:
+        """Stop and power stage off (the arm may be moved by hand).
+
+        Raises LifecycleError (not inactive or active), DeviceFault."""
+        ...
+
+    def check_held(self, state: JointState | None = None) -> dict[str, float]:
+        """The held joints' measured positions (rad) by name, from `state` or a fresh read.
+
+        Raises HeldJointError (one left its hold position beyond the tolerance; the arm is
+        e-stopped and latched), LifecycleError, DeviceFault."""
+        ...
+
+    def estop(self) -> None:
+        """Stop now and latch: nothing moves until `reset_estop()` and `activate()`. Raises nothing
+        for lifecycle reasons (an e-stop is always accepted)."""
+        ...
+
+    def reset_estop(self) -> None:
+        """Clear the latch; the arm is left inactive and must be activated again.
+
+        Raises DeviceFault (the device would not deactivate)."""
+        ...
+
+    def limit(self, positions: np.ndarray) -> CommandResult:
+        """What `command(positions)` (rad, one per active joint) would send now, without
+        sending it: clipped to `limits` and the rate limit.
+
+        Raises UnsafeCommandError (wrong shape, NaN or infinity)."""
+        ...
+
+    def command(self, positions: np.ndarray) -> CommandResult:
+        """Send one set-point (rad, one per active joint), clipped to `limits` and the rate
+        limit; `clipped` in the result says whether it was. Does not wait for the motion.
+
+        Raises LifecycleError (not active), EStopLatchedError, UnsafeCommandError (wrong shape,
+        NaN or infinity), WatchdogError (the loop was silent too long), DeviceFault."""
+        ...
+
     def move_to(self, positions: np.ndarray, timeout: float | None = None,
-                tolerance: float | None = None) -> MoveResult: ...
-    def poll_watchdog(self) -> bool: ...
+                tolerance: float | None = None) -> MoveResult:
+        """Go to `positions` (rad) in rate-limited steps and wait until within `tolerance`
+        (rad; default the safety spec's arrival tolerance) or `timeout` (s; default from the
+        distance and the rate limit); held joints are checked on the way.
+
+        Raises what `command` raises, HeldJointError, MoveTimeoutError (not there in time)."""
+        ...
+
+    def poll_watchdog(self) -> bool:
+        """Trip the watchdog if the control loop has been silent too long in mid-motion;
+        True when it tripped (the arm is then stopped and inactive). Raises DeviceFault."""
+        ...
 
 
 READABLE = (LifecycleState.INACTIVE, LifecycleState.ACTIVE)

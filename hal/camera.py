@@ -76,23 +76,31 @@ class Camera(Lifecycle, ABC):
 
     # --- public API ---------------------------------------------------------------------
     def identity(self) -> dict[str, str]:
-        """What names this very camera (a stable path, a serial number), for calibrations."""
+        """What names this very camera (a stable path, a serial number), for calibrations.
+        Raises nothing."""
         return {"camera": self.device_name}
 
     def settings(self) -> dict[str, object]:
-        """What the device really set (exposure, white balance...), read back."""
+        """What the device really set (exposure, white balance...), read back. Raises nothing
+        (a property the device will not report is missing from the result)."""
         return {}
 
     def read(self, *, whole: bool = True) -> Frame:
         """The next frame, one not delivered before; blocks until there is one. `whole=False`:
-        the caller selects only coloured pixels (module doc)."""
+        the caller selects only coloured pixels (module doc).
+
+        Raises LifecycleError (not inactive or active), DeviceFault (no frame within the
+        device's read timeout, the device vanished)."""
         self.require(*READABLE, action="read a frame")
         frame = self._next_frame(self._delivered) if whole else self._next_coloured(self._delivered)
         self._delivered = max(self._delivered, frame.sequence)
         return frame
 
     def read_latest(self, max_age: float | None = None, *, whole: bool = True) -> Frame:
-        """The newest frame, refused when older than `max_age` seconds (`whole` as `read`)."""
+        """The newest frame, refused when older than `max_age` seconds (default the camera
+        spec's `max_frame_age`; `whole` as `read`).
+
+        Raises StaleFrameError (the newest frame is older than `max_age`), and what `read` raises."""
         self.require(*READABLE, action="read a frame")
         max_age = self.spec.max_frame_age if max_age is None else max_age
         frame = self._latest()

@@ -117,17 +117,21 @@ class Stagehand(Protocol):
 class Demonstrator(ABC):
     @abstractmethod
     def place(self, placement: Placement) -> None:
-        """Put (or have a person put) the object as asked; returns once it is in place."""
+        """Put (or have a person put) the object as asked; returns once it is in place.
+
+        Raises InputClosed (the person's input ended), KeyboardInterrupt (a stop at the prompt)."""
 
     @abstractmethod
     def watch(self, state: JointState) -> bool:
         """Look at the arm once. True when the demonstrator saw pointing and moved the object
-        to the hand, which the robot must then find again by vision."""
+        to the hand, which the robot must then find again by vision.
+
+        Raises InputClosed (the person's input ended), KeyboardInterrupt (a stop at the prompt)."""
 
     def note(self) -> dict[str, Any] | None:
         """Where this demonstrator put the object last (by `place`, or by handing it over in
         `watch`), as plain JSON values a checkpoint can keep; None (the default): it knows no
-        more than what it was asked (a person)."""
+        more than what it was asked (a person). Raises nothing."""
         return None
 
     def place_again(self, placement: Placement, *, handed_over: bool, note: Mapping[str, Any] | None,
@@ -136,7 +140,7 @@ class Demonstrator(ABC):
         `place` made it, then handed over to the hand when `handed_over`. `note` is what
         `note()` said then (None when the run did not record one), `seen_px` where the robot
         saw the object, if it remembers. Returns once the object is back. By default the
-        placement is simply asked for again."""
+        placement is simply asked for again. Raises what `place` raises."""
         self.place(placement)
 
     def place_at(self, spot: Spot) -> None:
@@ -147,10 +151,11 @@ class Demonstrator(ABC):
     def unseen(self, problem: str) -> bool:
         """The robot looked for the object just placed and did not find it (`problem` says why).
         True: it was put right, look again; False (the default): the robot cannot go on, and the
-        look's `VisionLost` stands."""
+        look's `VisionLost` stands. Raises what `place` raises."""
         return False
 
     def observe(self, event: Mapping[str, Any]) -> None:
         """What just happened in the run, an entry of its event log (`kind`, `stage`, `tick`, and
-        the kind's fields): a person's terminal tells the person; others need not listen."""
+        the kind's fields): a person's terminal tells the person; others need not listen.
+        Raises nothing."""
         return None

@@ -78,19 +78,27 @@ class Lifecycle:
         self._state = LifecycleState.ERROR
         try:
             self._on_error()
-        except Exception:  # noqa: BLE001 - the transition's own error is the one to report
+        except Exception:  # the transition's own error is the one to report
             log.exception("%s: making the device safe after a failed %s also failed", self.device_name, transition)
 
     def configure(self) -> None:
+        """UNCONFIGURED -> INACTIVE. Raises LifecycleError (another state) and what the
+        device's hook raises (the device is then in ERROR, made safe)."""
         self._transition("configure")
 
     def activate(self) -> None:
+        """INACTIVE -> ACTIVE. Raises LifecycleError (another state) and what the device's
+        hook raises (the device is then in ERROR, made safe)."""
         self._transition("activate")
 
     def deactivate(self) -> None:
+        """ACTIVE -> INACTIVE. Raises LifecycleError (another state) and what the device's
+        hook raises (the device is then in ERROR, made safe)."""
         self._transition("deactivate")
 
     def close(self) -> None:
+        """Any state -> CLOSED; a second close does nothing. Raises what the device's hook
+        raises (the device is CLOSED all the same)."""
         self._transition("close")
 
     def reset(self) -> None:
@@ -100,6 +108,7 @@ class Lifecycle:
         self._transition("reset")
 
     def require(self, *states: LifecycleState, action: str) -> None:
+        """Refuse `action` unless the device is in one of `states`. Raises LifecycleError."""
         if self._state not in states:
             raise LifecycleError(
                 self.device_name,

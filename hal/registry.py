@@ -114,12 +114,15 @@ class BackendDescriptor:
         return model
 
     def validate_options(self, section: Mapping[str, Any], source: str) -> pydantic.BaseModel:
-        """Check this backend's own config section at the edge, before anything is opened."""
+        """Check this backend's own config section at the edge, before anything is opened.
+        Raises ConfigError naming `source`, the key and what is allowed."""
         from hal.config_schema import validate
 
         return validate(self.options_model, section, source, prefix=self.section)
 
     def open(self, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
+        """The backend's robot, its devices unconfigured. Raises DeviceFault (a device cannot be
+        opened: a port, a bus, a camera) and ConfigError (options the devices refuse)."""
         robot: Robot = self._load().open_robot(spec, options)
         robot.name = self.name  # a backend's name is written here only, not in its module
         return robot
@@ -157,4 +160,6 @@ def backend(name: str) -> BackendDescriptor:
 
 
 def open_robot(name: str, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
+    """The robot of backend `name` (see `BackendDescriptor.open`). Raises ConfigError for an
+    unknown name, and what the backend's opener raises."""
     return backend(name).open(spec, options)

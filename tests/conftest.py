@@ -1,4 +1,4 @@
-"""Suite-wide collection order, and compiled modules kept across the suite's processes."""
+"""Suite-wide collection order, compiled modules kept across the suite's processes, one BLAS thread."""
 
 from __future__ import annotations
 
@@ -12,6 +12,12 @@ import pytest
 # have each of them compile all of our modules again; the first one keeps them instead.
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 sys.dont_write_bytecode = False
+
+# Two xdist workers and their runs' processes already use both cores: a BLAS that starts a
+# thread per core in each of them only contends (the MRAN's matrices are small). One thread
+# each, for the suite and the processes it starts (measured: the long EKF test 2.5 s, not 5.5 s).
+for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas, "1")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -219,6 +219,8 @@ class MRAN:
     # --- scikit-learn-like surface ---------------------------------------------------------
 
     def get_params(self) -> dict[str, Any]:
+        """The hyper-parameters, by name, as given to the constructor (scikit-learn's
+        convention). Raises nothing."""
         return {name: getattr(self, name) for name in MranParams.model_fields}
 
     def _reset_state(self) -> None:
@@ -269,7 +271,8 @@ class MRAN:
         return self._units()[:, self._block - 1]
 
     def e3_at(self, n: int) -> float:
-        """The distance threshold for sample number n (0-based): max(e3_start * decay^n, e3_min)."""
+        """The distance threshold for sample number n (0-based): max(e3_start * decay^n, e3_min),
+        in the scaled input units. Raises nothing."""
         return max(self.e3_start * self.e3_decay**n, self.e3_min)
 
     # --- the model -------------------------------------------------------------------------
@@ -280,7 +283,9 @@ class MRAN:
         self.P_ = self.p0 * np.eye(m)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """f(x) for one input (d,) -> (m,) or a batch (n, d) -> (n, m)."""
+        """f(x) for one input (d,) -> (m,) or a batch (n, d) -> (n, m), in scaled units.
+
+        Raises NotFittedError before any `partial_fit`."""
         if not self.fitted_:
             raise NotFittedError("MRAN.predict before any partial_fit")
         xa = np.asarray(x, dtype=float)
@@ -305,7 +310,9 @@ class MRAN:
         return diff, r2, phi
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """B = df/dtheta at x, shape (n_params, n_outputs), analytic, in theta_'s layout."""
+        """B = df/dtheta at x, shape (n_params, n_outputs), analytic, in theta_'s layout.
+
+        Raises NotFittedError before any `partial_fit`."""
         if not self.fitted_:
             raise NotFittedError("MRAN.gradient before any partial_fit")
         x = np.asarray(x, dtype=float).reshape(-1)
@@ -348,6 +355,9 @@ class MRAN:
         """Learn from one sample: grow a unit if all three tests hold, else one EKF step.
 
         `grow=False` never adds a unit: a replayed sample refines the map, it is not news.
+        `x` and `y` are in scaled units (the sensorimotor map scales pixels and radians).
+
+        Raises ValueError (x or y not finite, or of another size than the first sample's).
         """
         x = np.asarray(x, dtype=float).reshape(-1)
         y = np.asarray(y, dtype=float).reshape(-1)
@@ -474,7 +484,8 @@ class MRAN:
     # --- persistence -----------------------------------------------------------------------
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        """Every learned array and every hyper-parameter, as plain (non-object) arrays."""
+        """Every learned array and every hyper-parameter, as plain (non-object) arrays.
+        Raises nothing."""
         out: dict[str, np.ndarray] = {
             "format": np.array(FORMAT),
             "version": np.array(FORMAT_VERSION),
@@ -511,7 +522,9 @@ class MRAN:
         return model
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write one .npz (exactly at `path`, atomically); read back with `MRAN.load`."""
+        """Write one .npz (exactly at `path`, atomically); read back with `MRAN.load`.
+
+        Raises OSError naming the file when it cannot be written."""
         write_npz(path, self.to_arrays())
 
     @classmethod

@@ -81,7 +81,7 @@ class SensorimotorMap:
     def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
                     **options: Unpack[FitOptions]) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
-        `options` go to `MRAN.partial_fit` (grow).
+        `options` go to `MRAN.partial_fit` (grow). Raises ValueError (a sample not finite).
 
         With `at_limit` > 0 (rad), a joint within that of one of its limits is a censored
         target: "at the limit or beyond it, by up to `at_limit` again". The demonstrator
@@ -106,13 +106,16 @@ class SensorimotorMap:
 
     def predict(self, target_px: np.ndarray) -> np.ndarray:
         """Joints (rad) for one position (2,) -> (n_joints,) or a batch (n, 2) -> (n, n_joints),
-        clipped to the joint limits. Before any training it raises mran.NotFittedError."""
+        clipped to the joint limits.
+
+        Raises mran.NotFittedError before any training."""
         u = self.mran.predict(self.inputs.transform(target_px))
         return self.outputs.clip(self.outputs.inverse(u))
 
     # --- persistence ----------------------------------------------------------------------
 
     def to_arrays(self) -> dict[str, np.ndarray]:
+        """The scalers and the whole MRAN as plain arrays (what `save` writes). Raises nothing."""
         out = {
             "format": np.array(FORMAT),
             "version": np.array(FORMAT_VERSION),
@@ -124,7 +127,9 @@ class SensorimotorMap:
         return out
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """One .npz holding the scalers and the whole MRAN; no pickle."""
+        """One .npz holding the scalers and the whole MRAN; no pickle.
+
+        Raises OSError naming the file when it cannot be written."""
         write_npz(path, self.to_arrays())
 
     @classmethod
