@@ -11,17 +11,20 @@ template, as `hal.arm.Arm`'s backends do:
   `_number()` and keeps the newest; it overrides `_next_frame(after)` (wait for a frame
   numbered above `after`) and `_latest()` (the newest frame, without waiting).
 
-`whole=False` on a read is the caller's promise that it selects only coloured pixels (a
-grey pixel, R = G = B, is never one it looks at, as the vision's colour ranges with a
-saturation minimum): a backend may then give its own grey in place of the scene's grey
-pixels (`_next_coloured`), as the simulator does, rendering only around its coloured
-balls. A real camera always gives whole frames; frames that are kept or shown ask for one.
+A camera's frames are always whole. A simulated camera may offer more: `ColouredFrames`
+is the capability of giving a frame whose grey pixels (R = G = B) may be the camera's own
+grey, for a caller that selects only coloured pixels (the vision's colour ranges with a
+saturation minimum): the simulator then renders only around its coloured balls. It is a
+protocol beside the interface, not part of it: a real camera has no such shortcut, and a
+caller asks `isinstance(camera, ColouredFrames)` before it uses one.
 """
 
 from __future__ import annotations
 
 import threading
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,11 +61,6 @@ class Camera(Lifecycle, ABC):
         image, stamp = self._grab()
         return self._number(image, stamp)
 
-    def _next_coloured(self, after: int) -> Frame:
-        """As `_next_frame`, for a caller that selects only coloured pixels (see the module
-        doc); by default the whole frame."""
-        return self._next_frame(after)
-
     def _latest(self) -> Frame | None:
         """The newest frame already captured, without waiting, if the backend keeps one
         (reader threads do); None makes `read_latest` grab one."""
@@ -85,27 +83,33 @@ class Camera(Lifecycle, ABC):
         (a property the device will not report is missing from the result)."""
         return {}
 
-    def read(self, *, whole: bool = True) -> Frame:
-        """The next frame, one not delivered before; blocks until there is one. `whole=False`:
-        the caller selects only coloured pixels (module doc).
+    def read(self) -> Frame:
+        """The next frame, one not delivered before; blocks until there is one.
 
         Raises LifecycleError (not inactive or active), DeviceFault (no frame within the
         device's read timeout, the device vanished)."""
+        return self._read(self._next_frame)
+
+    def read_latest(self, max_age: float | None = None) -> Frame:
+        """The newest frame, refused when older than `max_age` seconds (default the camera
+        spec's `max_frame_age`).
+
+        Raises StaleFrameError (the newest frame is older than `max_age`), and what `read` raises."""
+        return self._read_latest(max_age, self._next_frame)
+
+    # --- the reads, for any way of getting the next frame --------------------------------
+    def _read(self, next_frame: Callable[[int], Frame]) -> Frame:
         self.require(*READABLE, action="read a frame")
-        frame = self._next_frame(self._delivered) if whole else self._next_coloured(self._delivered)
+        frame = next_frame(self._delivered)
         self._delivered = max(self._delivered, frame.sequence)
         return frame
 
-    def read_latest(self, max_age: float | None = None, *, whole: bool = True) -> Frame:
-        """The newest frame, refused when older than `max_age` seconds (default the camera
-        spec's `max_frame_age`; `whole` as `read`).
-
-        Raises StaleFrameError (the newest frame is older than `max_age`), and what `read` raises."""
+    def _read_latest(self, max_age: float | None, next_frame: Callable[[int], Frame]) -> Frame:
         self.require(*READABLE, action="read a frame")
         max_age = self.spec.max_frame_age if max_age is None else max_age
         frame = self._latest()
         if frame is None:
-            frame = self.read(whole=whole)
+            frame = self._read(next_frame)
         else:
             self._delivered = max(self._delivered, frame.sequence)
         age = self.clock.now() - frame.timestamp
@@ -115,3 +119,14 @@ class Camera(Lifecycle, ABC):
                 f"newest frame #{frame.sequence} is {age:.3f} s old (allowed {max_age:.3f} s)",
             )
         return frame
+
+
+@runtime_checkable
+class ColouredFrames(Protocol):
+    """A camera that can give frames whose grey pixels may be its own grey (module doc)."""
+
+    def read_latest_coloured(self, max_age: float | None = None) -> Frame:
+        """As `Camera.read_latest`, for a caller that selects only coloured pixels.
+
+        Raises what `Camera.read_latest` raises."""
+        ...

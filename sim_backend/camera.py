@@ -31,6 +31,12 @@ class SimCamera(Camera):
         self._check_plugged()
         return self.world.render(), self.clock.now()
 
+    def read_latest_coloured(self, max_age: float | None = None) -> Frame:
+        """A frame rendered only around the world's coloured balls (`hal.camera.ColouredFrames`).
+
+        Raises what `read_latest` raises (a camera fault the world injects)."""
+        return self._read_latest(max_age, self._next_coloured)
+
     def _next_coloured(self, after: int) -> Frame:
         self._check_plugged()
         return self._number(self.world.render_coloured(), self.clock.now())

@@ -8,7 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
-from hal.camera import Camera
+from hal.camera import Camera, ColouredFrames
 from hal.errors import HalError
 from hal.types import Frame
 from pointing.perception.vision import ColourRange, Detections, Segmenter
@@ -59,9 +59,10 @@ class Eyes:
     The centroids are used raw: the arm is still when we look, so there is nothing for a
     filter to smooth, and a constant-velocity track would only lag behind a 5-degree step.
 
-    The vision selects pixels by colour only, so it asks the camera for frames whose grey
-    pixels may be left out (hal.camera, `whole`), unless a range selects grey (saturation
-    minimum 0 with red in the hue range); a look whose frame is kept asks for a whole one.
+    The vision selects pixels by colour only, so it asks a camera that can (hal.camera,
+    `ColouredFrames`: the simulator) for frames whose grey pixels may be left out, unless a
+    range selects grey (saturation minimum 0 with red in the hue range); a look whose frame
+    is kept or shown asks for a whole one.
     """
 
     def __init__(self, camera: Camera, segmenter: Segmenter, max_age: float,
@@ -83,7 +84,11 @@ class Eyes:
 
     def look_with_frame(self, whole: bool = False) -> tuple[Sight, Frame]:
         """A look and the frame it was made from; `whole`: the frame will be kept or shown."""
-        frame = self.camera.read_latest(self.max_age, whole=whole or self.needs_grey or self.show is not None)
+        coloured = self.camera if isinstance(self.camera, ColouredFrames) else None
+        if coloured is None or whole or self.needs_grey or self.show is not None:
+            frame = self.camera.read_latest(self.max_age)
+        else:
+            frame = coloured.read_latest_coloured(self.max_age)
         if self.show is not None:
             self.show(frame)
         return Sight(self.segmenter.detect(frame.image), frame.sequence), frame

@@ -152,17 +152,22 @@ def test_the_vision_reads_coloured_frames_unless_asked(robot: Robot, saturation_
     params = vision_params(load(None))
     red = ColourRange((300.0, 40.0), saturation_min, 0.2)
     asked: list[bool] = []
-    read = robot.camera.read_latest
+    whole_read, coloured_read = robot.camera.read_latest, robot.camera.read_latest_coloured
 
-    def spy(max_age=None, *, whole=True):  # type: ignore[no-untyped-def]
-        asked.append(whole)
-        return read(max_age, whole=whole)
+    def spy_whole(max_age=None):  # type: ignore[no-untyped-def]
+        asked.append(True)
+        return whole_read(max_age)
 
-    robot.camera.read_latest = spy  # type: ignore[method-assign]
+    def spy_coloured(max_age=None):  # type: ignore[no-untyped-def]
+        asked.append(False)
+        return coloured_read(max_age)
+
+    robot.camera.read_latest = spy_whole  # type: ignore[method-assign]
+    robot.camera.read_latest_coloured = spy_coloured  # type: ignore[method-assign]
     try:
         eyes = Eyes(robot.camera, Segmenter(params.__class__(red, params.object)), 0.5)
         eyes.look()
         eyes.look_with_frame(whole=True)
     finally:
-        del robot.camera.read_latest
+        del robot.camera.read_latest, robot.camera.read_latest_coloured
     assert asked == [whole, True]
