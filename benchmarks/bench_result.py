@@ -2,7 +2,7 @@
 
 `run_all.py` runs each script in a subprocess and reads this file back, so the scripts keep
 their human output on the terminal and the runner never parses it. A result is a few rows
-(what is compared, the baseline, the measurement, their ratio) for the README's table, and
+(what is compared, the baseline, the measurement, their ratio) for the benchmarks page's table, and
 the key figures as plain numbers for whoever wants more than the table.
 """
 

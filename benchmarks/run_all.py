@@ -1,15 +1,15 @@
-"""Run every benchmark and, if asked, rewrite the README's benchmark table from what they measured.
+"""Run every benchmark and, if asked, rewrite the benchmark table of docs/benchmarks.md from what they measured.
 
-    .venv/bin/python benchmarks/run_all.py [--quick] [--fuzz] [--write-readme] [--only NAME,...]
+    .venv/bin/python benchmarks/run_all.py [--quick] [--fuzz] [--write-docs] [--only NAME,...]
 
 Each script runs in a subprocess of its own (a crash, a leaked thread or a PyBullet world
 cannot touch the next one), with its human output on this terminal, and writes its
 machine-readable result with `--json` (benchmarks/bench_result.py). Each result is stamped with
 the commit it measured (`git rev-parse --short HEAD`, "+dirty" when the tree has changes)
-and the date. `--write-readme` replaces the table between the README's markers
-(benchmarks/readme_table.py) atomically, and only after every benchmark succeeded, so the
+and the date. `--write-docs` replaces the table between the page's markers
+(benchmarks/page_table.py) atomically, and only after every benchmark succeeded, so the
 table always comes from one run of all of them. `--quick` gives each benchmark a smaller
-workload, to see that everything runs (its dates say "--quick": not numbers for the README). The fuzz campaign
+workload, to see that everything runs (its dates say "--quick": not numbers for the docs). The fuzz campaign
 takes about 15 minutes at full size, so it runs only with `--fuzz`.
 """
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import bench_result
-import readme_table
+import page_table
 
 from hal.files import atomic_write_text
 
@@ -36,7 +36,7 @@ ROOT = HERE.parent
 @dataclass(frozen=True)
 class Benchmark:
     name: str  # the script, benchmarks/<name>.py
-    full: tuple[str, ...] = ()  # arguments for the README's numbers (the script's defaults if empty)
+    full: tuple[str, ...] = ()  # arguments for the docs' numbers (the script's defaults if empty)
     quick: tuple[str, ...] = ()  # arguments for a run that only shows everything works
 
 
@@ -86,8 +86,8 @@ def run(bench: Benchmark, quick: bool, out: Path) -> Measured | None:
     return Measured(bench_result.read(path), commit(), date + (" (--quick)" if quick else ""), seconds)
 
 
-def table_rows(measured: list[Measured]) -> list[readme_table.TableRow]:
-    return [readme_table.TableRow(m.result.benchmark, row.compared, row.baseline, row.measured, row.ratio,
+def table_rows(measured: list[Measured]) -> list[page_table.TableRow]:
+    return [page_table.TableRow(m.result.benchmark, row.compared, row.baseline, row.measured, row.ratio,
                                   m.commit, m.date)
             for m in measured for row in m.result.rows]
 
@@ -107,34 +107,34 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small workloads: see that everything runs")
     parser.add_argument("--fuzz", action="store_true", help="also the fuzz campaign (about 15 min at full size)")
-    parser.add_argument("--only", default="", metavar="NAME,...", help="only these benchmarks (no --write-readme)")
-    parser.add_argument("--write-readme", action="store_true", help="rewrite the README's benchmark table")
-    parser.add_argument("--readme", type=Path, default=ROOT / "README.md", help="the README to rewrite")
+    parser.add_argument("--only", default="", metavar="NAME,...", help="only these benchmarks (no --write-docs)")
+    parser.add_argument("--write-docs", action="store_true", help="rewrite the benchmark table of docs/benchmarks.md")
+    parser.add_argument("--page", type=Path, default=ROOT / "docs" / "benchmarks.md", help="the page to rewrite")
     args = parser.parse_args()
-    if args.write_readme and args.only:
-        parser.error("--write-readme rewrites the whole table, from every benchmark: leave out --only")
-    readme = args.readme.read_text(encoding="utf-8") if args.write_readme else ""
-    if args.write_readme:
+    if args.write_docs and args.only:
+        parser.error("--write-docs rewrites the whole table, from every benchmark: leave out --only")
+    page = args.page.read_text(encoding="utf-8") if args.write_docs else ""
+    if args.write_docs:
         try:
-            readme_table.check(readme)  # before minutes of benchmarks, not after
-        except readme_table.MarkersError as exc:
-            parser.error(f"{args.readme}: {exc}")
+            page_table.check(page)  # before minutes of benchmarks, not after
+        except page_table.MarkersError as exc:
+            parser.error(f"{args.page}: {exc}")
 
     benches = chosen(args.only, args.fuzz)
     with tempfile.TemporaryDirectory(prefix="run_all-") as tmp:
         measured = [m for b in benches if (m := run(b, args.quick, Path(tmp))) is not None]
-    table = readme_table.render(table_rows(measured))
+    table = page_table.render(table_rows(measured))
     print(f"\n{table}\n")
     failed = [b.name for b in benches if b.name not in {m.result.benchmark for m in measured}]
     for m in measured:
         print(f"{m.result.benchmark}: {m.seconds:.0f} s")
     if failed:
-        print(f"failed: {', '.join(failed)}; the README is left as it was", file=sys.stderr)
+        print(f"failed: {', '.join(failed)}; the page is left as it was", file=sys.stderr)
         return 1
-    if args.write_readme:
-        # Read again: the README may have been edited during the minutes the benchmarks took.
-        atomic_write_text(args.readme, readme_table.rewrite(args.readme.read_text(encoding="utf-8"), table))
-        print(f"{args.readme}: benchmark table rewritten ({len(table.splitlines()) - 2} rows)")
+    if args.write_docs:
+        # Read again: the page may have been edited during the minutes the benchmarks took.
+        atomic_write_text(args.page, page_table.rewrite(args.page.read_text(encoding="utf-8"), table))
+        print(f"{args.page}: benchmark table rewritten ({len(table.splitlines()) - 2} rows)")
     return 0
 
 

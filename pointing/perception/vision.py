@@ -4,7 +4,7 @@ The orange fingertip and the pink object are found by colour in one pass over a 
 one HSV conversion, one mask per colour, a small morphological opening, and the largest
 connected region of each mask, from each frame alone. (A Kalman filter per blob was tried and
 removed: on sim frames with sensor noise, blur, JPEG, pink distractors and dropouts it did not
-improve detection; README, "Benchmarks".) `check_cover` is the paper's Coverable Checking Module.
+improve detection; docs/benchmarks.md.) `check_cover` is the paper's Coverable Checking Module.
 
 The colour primitives (what a `ColourRange` selects, the opening, the connected regions as
 `Blob`s, and the exact meaning of hue, saturation and value) live in `segmentation.colour`, shared with

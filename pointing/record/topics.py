@@ -1,4 +1,4 @@
-"""The recording's topics and the JSON schemas of the ones that are ours (docs/ARCHITECTURE.md, "Recording").
+"""The recording's topics and the JSON schemas of the ones that are ours (docs/recording.md).
 
 Layouts and scripts rely on these names; add topics, never rename one. Every message has
 the MCAP log time of the wall clock (ns since the epoch); ours carry `seq` (one counter per

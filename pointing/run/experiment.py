@@ -233,7 +233,7 @@ class Experiment:
             novel = fit.grew
         else:
             # The MRAN's own novelty test, without the distance test that only says where a
-            # new unit would go (the "grew" reading ends babbling after ~25 samples; README, departure 1).
+            # new unit would go (the "grew" reading ends babbling after ~25 samples; docs/ARCHITECTURE.md, departure 1).
             novel = fit.grew or fit.error_norm > self.learner.sensorimotor.mran.e1
         self._stimulus(0.0 if novel else 1.0)
 

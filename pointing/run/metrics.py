@@ -1,4 +1,4 @@
-"""metrics.json (its keys: docs/ARCHITECTURE.md, "metrics.json"), built from a run's state alone so that a resumed run
+"""metrics.json (its keys: docs/results.md, "metrics.json"), built from a run's state alone so that a resumed run
 and an uninterrupted one write the same file, wall time aside, and the line-fault counters
 of a backend with a line (`line_faults`, by line: what was lost and retried on the wire,
 summed over the run's sessions; left out for the simulator, which has no line)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import pydantic
@@ -31,7 +32,13 @@ def _value(key: str, value: Any) -> str:
     return tomli_w.dumps({key: value}).strip()
 
 
-def _section(model: pydantic.BaseModel, name: str, lines: list[str]) -> None:
+Entry = tuple[str, "pydantic.fields.FieldInfo", Any]
+
+
+def _sections(model: pydantic.BaseModel, name: str) -> Iterator[tuple[str, list[Entry]]]:
+    """Each section of `model` as (its dotted name, its plain keys), tables after the keys that
+    hold them; plain values first within a section, since after a [table] header they would
+    belong to that table. The one walk both the TOML and the reference page are made from."""
     scalars, tables = [], []
     for key, field in type(model).model_fields.items():
         value = getattr(model, key)
@@ -39,13 +46,24 @@ def _section(model: pydantic.BaseModel, name: str, lines: list[str]) -> None:
             tables.append((key, value))
         else:
             scalars.append((key, field, value))
+    yield name, sorted(scalars, key=lambda item: isinstance(item[2], dict))
+    for key, sub in tables:
+        yield from _sections(sub, f"{name}.{key}" if name else key)
+
+
+def _every_section() -> Iterator[tuple[str, list[Entry]]]:
+    yield from _sections(Config(), "")
+    for name, options in section_defaults().items():
+        yield from _sections(options, name)
+
+
+def _toml_section(name: str, scalars: list[Entry], lines: list[str]) -> None:
     if name and scalars:
         lines.append("")
         if name in SECTION_COMMENTS:
             lines.append(SECTION_COMMENTS[name])
         lines.append(f"[{name}]")
-    # Plain values first: anything after a [table] header would belong to that table.
-    for key, field, value in sorted(scalars, key=lambda item: isinstance(item[2], dict)):
+    for key, field, value in scalars:
         if isinstance(value, dict):
             lines.append(f"\n# {field.description}")
             lines.append(f"[{name}.{key}]" if name else f"[{key}]")
@@ -56,15 +74,32 @@ def _section(model: pydantic.BaseModel, name: str, lines: list[str]) -> None:
             lines.append(f"# {key} = (unset){comment}")
             continue
         lines.append(_value(key, value) + comment)
-    for key, sub in tables:
-        _section(sub, f"{name}.{key}" if name else key, lines)
 
 
 def render_defaults() -> str:
     """The default configuration as commented TOML that `load` reads back unchanged."""
     lines = [HEADER.rstrip()]
-    config = Config()
-    _section(config, "", lines)
-    for name, options in section_defaults().items():
-        _section(options, name, lines)
+    for name, scalars in _every_section():
+        _toml_section(name, scalars, lines)
     return "\n".join(lines) + "\n"
+
+
+def render_reference() -> str:
+    """The same keys, defaults and comments as `render_defaults`, as Markdown: one table per
+    section (the docs' configuration reference is built from this at `mkdocs build`)."""
+    out: list[str] = []
+    for name, scalars in _every_section():
+        if not scalars:
+            continue
+        out += [f"### `[{name}]`" if name else "### top level", ""]
+        if name in SECTION_COMMENTS:
+            out += [" ".join(line.lstrip("# ") for line in SECTION_COMMENTS[name].splitlines()), ""]
+        out += ["| key | default | meaning |", "| --- | --- | --- |"]
+        for key, field, value in scalars:
+            shown = "(unset)" if value is None else _value(key, value).split(" = ", 1)[1]
+            if isinstance(value, dict):
+                shown = ", ".join(_value(k, v) for k, v in value.items()) or "{}"
+            cell = shown.replace("|", "\\|")
+            out.append(f"| `{key}` | `{cell}` | {(field.description or '').replace('|', '/')} |")
+        out.append("")
+    return "\n".join(out)

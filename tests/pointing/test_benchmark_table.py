@@ -1,5 +1,5 @@
-"""The README's benchmark table (benchmarks/readme_table.py): what is outside the markers is
-kept byte for byte, the block is replaced whole, and a README without its markers is refused."""
+"""The benchmark table of docs/benchmarks.md (benchmarks/page_table.py): what is outside the markers is
+kept byte for byte, the block is replaced whole, and a page without its markers is refused."""
 
 from __future__ import annotations
 
@@ -10,27 +10,27 @@ from pathlib import Path
 
 import pytest
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "readme_table.py"
-_spec = importlib.util.spec_from_file_location("readme_table", _PATH)
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "page_table.py"
+_spec = importlib.util.spec_from_file_location("page_table", _PATH)
 assert _spec is not None and _spec.loader is not None
-readme_table = importlib.util.module_from_spec(_spec)
-sys.modules["readme_table"] = readme_table  # dataclasses look their module up by name
-_spec.loader.exec_module(readme_table)
+page_table = importlib.util.module_from_spec(_spec)
+sys.modules["page_table"] = page_table  # dataclasses look their module up by name
+_spec.loader.exec_module(page_table)
 
-BEGIN, END = readme_table.BEGIN, readme_table.END
+BEGIN, END = page_table.BEGIN, page_table.END
 BEFORE = "# Title\n\n## Benchmarks\n\nProse before, kept.  \n\n"
 AFTER = "\n\n* a bullet after, kept\n\n## Next section\n"
-README = f"{BEFORE}{BEGIN}\n_Not measured yet._\n{END}{AFTER}"
+PAGE = f"{BEFORE}{BEGIN}\n_Not measured yet._\n{END}{AFTER}"
 
 
 def row(benchmark="bench_x", compared="a vs b", ratio=0.5, **kw):
     fields = {"baseline": "b 2 ms", "measured": "a 1 ms", "commit": "abc1234", "date": "2026-12-15", **kw}
-    return readme_table.TableRow(benchmark, compared, ratio=ratio, **fields)
+    return page_table.TableRow(benchmark, compared, ratio=ratio, **fields)
 
 
 def test_the_block_between_the_markers_is_replaced_and_everything_else_kept():
-    table = readme_table.render([row(), row("bench_y", ratio=1.234567)])
-    out = readme_table.rewrite(README, table)
+    table = page_table.render([row(), row("bench_y", ratio=1.234567)])
+    out = page_table.rewrite(PAGE, table)
     assert out.startswith(BEFORE + BEGIN + "\n") and out.endswith("\n" + END + AFTER)
     assert "_Not measured yet._" not in out
     inside = out[out.index(BEGIN) + len(BEGIN):out.index(END)]
@@ -39,14 +39,14 @@ def test_the_block_between_the_markers_is_replaced_and_everything_else_kept():
 
 
 def test_rewriting_twice_with_the_same_table_changes_nothing():
-    table = readme_table.render([row()])
-    once = readme_table.rewrite(README, table)
-    assert readme_table.rewrite(once, table) == once
+    table = page_table.render([row()])
+    once = page_table.rewrite(PAGE, table)
+    assert page_table.rewrite(once, table) == once
 
 
 def test_a_new_table_replaces_the_old_whole():
-    first = readme_table.rewrite(README, readme_table.render([row("old_one"), row("old_two")]))
-    second = readme_table.rewrite(first, readme_table.render([row("new_one")]))
+    first = page_table.rewrite(PAGE, page_table.render([row("old_one"), row("old_two")]))
+    second = page_table.rewrite(first, page_table.render([row("new_one")]))
     assert "old_one" not in second and "old_two" not in second and "new_one" in second
 
 
@@ -57,13 +57,13 @@ def test_a_new_table_replaces_the_old_whole():
     (f"{END}\nreversed\n{BEGIN}\n", f"{END} comes before {BEGIN}"),
 ])
 def test_markers_missing_repeated_or_reversed_are_refused_by_name(text, says):
-    with pytest.raises(readme_table.MarkersError) as caught:
-        readme_table.rewrite(text, readme_table.render([row()]))
+    with pytest.raises(page_table.MarkersError) as caught:
+        page_table.rewrite(text, page_table.render([row()]))
     assert says in str(caught.value)
 
 
 def test_the_table_has_every_column_and_one_line_per_row_in_order():
-    lines = readme_table.render([row("first"), row("second")]).splitlines()
+    lines = page_table.render([row("first"), row("second")]).splitlines()
     assert lines[0] == ("| benchmark | what is compared | baseline | measured | ratio (measured / baseline) "
                         "| commit | date |")
     assert lines[1] == "| --- | --- | --- | --- | --- | --- | --- |"
@@ -71,12 +71,23 @@ def test_the_table_has_every_column_and_one_line_per_row_in_order():
 
 
 def test_a_pipe_or_a_newline_in_a_cell_cannot_break_the_table():
-    line = readme_table.render([row(compared="a | b\nover two lines")]).splitlines()[2]
+    line = page_table.render([row(compared="a | b\nover two lines")]).splitlines()[2]
     assert "a \\| b over two lines" in line
-    assert line.count(" | ") == len(readme_table.COLUMNS) - 1
+    assert line.count(" | ") == len(page_table.COLUMNS) - 1
 
 
 @pytest.mark.parametrize("ratio, shown", [(0.0224676, "0.0225"), (26.04, "26"), (0.0, "0"),
                                           (math.nan, "-"), (math.inf, "-")])
 def test_ratios_are_shown_to_three_significant_digits(ratio, shown):
-    assert readme_table.ratio_text(ratio) == shown
+    assert page_table.ratio_text(ratio) == shown
+
+
+def test_the_benchmarks_page_holds_one_table_that_run_all_rewrites():
+    """`benchmarks/run_all.py --write-docs` rewrites docs/benchmarks.md: it holds the markers
+    once, and the table between them has the columns render() writes."""
+    page = (Path(__file__).resolve().parents[2] / "docs" / "benchmarks.md").read_text(encoding="utf-8")
+    begin, end = page_table.check(page)
+    header = page[begin:end].strip().splitlines()[0]
+    assert header == page_table.render([row()]).splitlines()[0]
+    run_all = (_PATH.parent / "run_all.py").read_text(encoding="utf-8")
+    assert 'ROOT / "docs" / "benchmarks.md"' in run_all

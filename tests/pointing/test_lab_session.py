@@ -4,7 +4,7 @@ A lab-style config (the lab's `[serial]` / `[can]` section with its camera table
 height measured for the camera evaluation), a calibration file the wizard wrote, and a person
 played through a pseudo-terminal (tests/pointing/person.py) who watches the arm through the
 camera frame the terminal names and presses keys as their own judgement says. The emulated
-backends stand in for the chain and the drives, as the README's deployment commands run
+backends stand in for the chain and the drives, as the deployment commands of docs/your-arm.md run
 against them. On serial-emu the person's session is compared with the scripted
 demonstrator's on the same config and the same camera evaluation (its spots come from the
 evaluation's seed alone); on can-emu the same session runs through the CiA 402 code.

@@ -131,7 +131,7 @@ def test_a_new_run_refuses_a_directory_that_holds_one(finished_run):
 
 
 def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
-    """docs/other-arm.toml (the README's other arm): the run measures that arm's workspace
+    """docs/other-arm.toml (the other arm of docs/sweeps.md): the run measures that arm's workspace
     and eye, and learns to point from them."""
     from pathlib import Path
 

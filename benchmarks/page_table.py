@@ -1,4 +1,4 @@
-"""The README's benchmark table: rendered from measured rows, put between its two markers.
+"""The benchmark table of docs/benchmarks.md: rendered from measured rows, put between its two markers.
 
 Pure text in, text out, so the rewriting is tested without running a benchmark
 (tests/pointing/test_benchmark_table.py). Everything outside the markers is kept byte for
@@ -18,7 +18,7 @@ COLUMNS = ("benchmark", "what is compared", "baseline", "measured", "ratio (meas
 
 
 class MarkersError(ValueError):
-    """The README does not hold exactly one begin marker followed by one end marker."""
+    """The page does not hold exactly one begin marker followed by one end marker."""
 
 
 @dataclass(frozen=True)
@@ -50,21 +50,21 @@ def render(rows: Sequence[TableRow]) -> str:
     return "\n".join(lines)
 
 
-def check(readme: str) -> tuple[int, int]:
-    """Where the block between the markers starts and ends; MarkersError unless the README
+def check(page: str) -> tuple[int, int]:
+    """Where the block between the markers starts and ends; MarkersError unless the page
     holds exactly one begin marker followed by exactly one end marker."""
-    counts = {marker: readme.count(marker) for marker in (BEGIN, END)}
+    counts = {marker: page.count(marker) for marker in (BEGIN, END)}
     wrong = [f"{marker} appears {n} times" for marker, n in counts.items() if n != 1]
     if wrong:
-        raise MarkersError(f"the README needs exactly one {BEGIN} and one {END} around the benchmark "
+        raise MarkersError(f"the page needs exactly one {BEGIN} and one {END} around the benchmark "
                            f"table: {'; '.join(wrong)}")
-    begin, end = readme.index(BEGIN) + len(BEGIN), readme.index(END)
+    begin, end = page.index(BEGIN) + len(BEGIN), page.index(END)
     if end < begin:
-        raise MarkersError(f"{END} comes before {BEGIN} in the README")
+        raise MarkersError(f"{END} comes before {BEGIN} in the page")
     return begin, end
 
 
-def rewrite(readme: str, table: str) -> str:
-    """`readme` with everything between the markers replaced by `table` (markers kept)."""
-    begin, end = check(readme)
-    return f"{readme[:begin]}\n{table.strip()}\n{readme[end:]}"
+def rewrite(page: str, table: str) -> str:
+    """`page` with everything between the markers replaced by `table` (markers kept)."""
+    begin, end = check(page)
+    return f"{page[:begin]}\n{table.strip()}\n{page[end:]}"
