@@ -149,4 +149,19 @@ def backend(name: str) -> BackendDescriptor:
 
 
 def open_robot(name: str, spec: RobotSpec, options: pydantic.BaseModel) -> Robot:
+    """Open the backend called `name` (nothing configured or activated yet).
+
+    Args:
+        name: a key of `BACKENDS`.
+        spec: the robot in SI units (`pointing.setup.config.robot_spec` makes it from a config).
+        options: the backend's own section, validated by its `options_model`.
+
+    Returns:
+        the `Robot`: its arm (behind the safety layer), camera and demonstrator; close it, or
+        use it as a context manager.
+
+    Raises:
+        ConfigError: no backend of that name.
+        HalError: a device could not be opened.
+    """
     return backend(name).open(spec, options)

@@ -256,8 +256,12 @@ def _mean(values: list[int]) -> str:
     return f"{sum(values) / len(values):.1f}" if values else "-"
 
 
-def evaluate_cmd(args: argparse.Namespace) -> int:
-    directory = RunDirectory(args.run_dir)
+def evaluate_run(run_dir: Path, *, seed: int | None = None, reach_targets: int | None = None,
+                 point_targets: int | None = None, method: str | None = None) -> dict[str, Any]:
+    """A run's learned state on fresh targets (`pointing evaluate`, `pointing.evaluate`).
+
+    Raises ConfigError for a directory without a readable checkpoint of this config."""
+    directory = RunDirectory(run_dir)
     config = directory.load_config()
     loaded = ckpt.read(directory.checkpoint, config_hash(config))
     try:
@@ -266,15 +270,20 @@ def evaluate_cmd(args: argparse.Namespace) -> int:
         raise ConfigError(str(directory.checkpoint), "", f"checkpoint refused: {exc}") from None
     if not loaded.meta.get("state", {}).get("finished"):
         console.print(f"{directory.path}: the run has not finished; evaluating its last checkpoint")
-    if args.method is not None:
-        config = derive(config, {"evaluation": {"method": args.method}}, "--method")
+    if method is not None:
+        config = derive(config, {"evaluation": {"method": method}}, "--method")
     own = directory.calibration()
-    result = evaluate(
+    return evaluate(
         config, sensorimotor,
-        seed=config.evaluation.seed if args.seed is None else args.seed,
-        reach_targets=args.reach_targets, point_targets=args.point_targets,
+        seed=config.evaluation.seed if seed is None else seed,
+        reach_targets=reach_targets, point_targets=point_targets,
         workspace=workspace_fit(None if own is None else load_use(own, True)),
     )
+
+
+def evaluate_cmd(args: argparse.Namespace) -> int:
+    result = evaluate_run(args.run_dir, seed=args.seed, reach_targets=args.reach_targets,
+                          point_targets=args.point_targets, method=args.method)
     if args.json:
         print(json.dumps(result))
     else:
@@ -283,11 +292,17 @@ def evaluate_cmd(args: argparse.Namespace) -> int:
     return 0
 
 
-def plots_cmd(args: argparse.Namespace) -> int:
-    directory = RunDirectory(args.run_dir)
+def finished_metrics(directory: RunDirectory) -> dict[str, Any]:
+    """A finished run's metrics.json; ConfigError (naming the file) when there is none."""
     metrics = directory.finished_metrics()
     if metrics is None:
         raise ConfigError(str(directory.file(RunDirectory.METRICS)), "", "missing or not JSON; has the run finished?")
+    return metrics
+
+
+def plots_cmd(args: argparse.Namespace) -> int:
+    directory = RunDirectory(args.run_dir)
+    metrics = finished_metrics(directory)
     for path in _draw(metrics, directory.figures):
         print(path)
     return 0

@@ -52,6 +52,16 @@ def test_the_config_page_holds_every_default_key(site: Path) -> None:
         assert f"<code>{key}</code>" in page or f"{key} = " in page, key
 
 
+def test_the_api_page_documents_every_public_name(site: Path) -> None:
+    import pointing
+
+    page = (site / "reference" / "api" / "index.html").read_text(encoding="utf-8")
+    for name in pointing.__all__:
+        if name != "__version__":
+            home = pointing._HOMES[name]
+            assert f'id="{home}.{name}"' in page, name
+
+
 def test_the_readme_is_short_and_opens_with_the_two_commands() -> None:
     assert len(README.splitlines()) <= 150
     first_block = README.split("```")[1].strip().splitlines()
