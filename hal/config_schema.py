@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import difflib
 import json
 import re
 import tomllib
@@ -59,7 +60,11 @@ def validate(model: type[M], data: Mapping[str, Any], source: str, prefix: str =
             key = ".".join(p for p in (prefix, _dotted(loc), named.group(1)) if p)
             message = named.group(2)
         if first["type"] == "extra_forbidden":
-            message = "unknown key (allowed: " + ", ".join(_allowed_keys(model, loc)) + ")"
+            allowed = _allowed_keys(model, loc)
+            # the likely fix first: the list of allowed keys may be shortened away
+            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1) if loc else []
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            message = f"unknown key{hint} (allowed: " + ", ".join(allowed) + ")"
         raise ConfigError(source, key or "(top level)", message) from None
 
 

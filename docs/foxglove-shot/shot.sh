@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's picture: a recorded session open in Foxglove Studio 1.48.0 (@foxglove/studio-base,
+# The docs' picture (docs/foxglove-session.png): a recorded session open in Foxglove Studio 1.48.0 (@foxglove/studio-base,
 # the last open-source release, from npm) in headless Chromium (Debian's), screenshot to a PNG.
 #
 #   docs/foxglove-shot/shot.sh RUN_DIR/session.mcap [LAYOUT.json] [OUT.png]
@@ -10,7 +10,7 @@
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 MCAP=$(readlink -f "$1")
-LAYOUT=$(readlink -f "${2:-$HERE/../foxglove-layout-studio-1.48.json}")
+LAYOUT=$(readlink -f "${2:-$HERE/../../pointing/assets/foxglove-layout-studio-1.48.json}")
 OUT=$(readlink -f "${3:-$HERE/../foxglove-session.png}")
 WORK=${POINTING_SHOT_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/pointing-foxglove-shot}
 mkdir -p "$WORK"

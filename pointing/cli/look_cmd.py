@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from collections.abc import Callable
 
 import cv2
@@ -71,7 +72,7 @@ def main(args: argparse.Namespace) -> int:
         if args.pose is not None:
             result = robot.arm.move_to(np.radians(args.pose))
             if result.target.clipped:
-                print("pose clipped: " + "; ".join(result.target.reasons))
+                print("pose clipped: " + "; ".join(result.target.reasons), file=sys.stderr if args.json else sys.stdout)
         frame = robot.camera.read_latest()
         detections = Segmenter(vision_params(config)).detect(frame.image, with_masks=True)
         truth = robot.truth

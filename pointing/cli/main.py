@@ -9,13 +9,16 @@ foresee, one line saying where the full traceback was written (`--debug` prints 
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import logging
 import os
+import re
 import sys
 import tempfile
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -50,7 +53,37 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {shorten(message)} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {shorten(message + self._did_you_mean(message))} "
+                     f"(see {self.prog} --help)\n")
+
+    def _did_you_mean(self, message: str) -> str:
+        """The closest flag or command to one argparse did not know (Python 3.11's argparse
+        suggests nothing; the suggestion goes before the usage, which may be cut)."""
+        if "did you mean" in message:
+            return ""
+        if message.startswith("unrecognized arguments:"):
+            words, known = message.split(":", 1)[1].split(), _option_strings(self)
+        else:
+            choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+            if choice is None:
+                return ""
+            words, known = [choice.group(1)], re.findall(r"'?([\w.-]+)'?", choice.group(2))
+        for word in words:
+            close = difflib.get_close_matches(word.split("=", 1)[0], known, n=1)
+            if close:
+                return f"; did you mean {close[0]}?"
+        return ""
+
+
+def _option_strings(parser: argparse.ArgumentParser) -> list[str]:
+    """Every flag of `parser` and of its subcommands, at any depth."""
+    found: list[str] = []
+    for action in parser._actions:
+        found += action.option_strings
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found += _option_strings(sub)
+    return list(dict.fromkeys(found))
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -62,7 +95,9 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="pointing", description="A lab arm that learns to point the way an infant does (Chao et al., 2014)."
     )
-    parser.add_argument("--debug", action="store_true", help="print the full traceback of an unexpected error")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--debug", action="store_true",
+                        help="print the full traceback of an unexpected error, and the libraries' own warnings")
     parser.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"],
                         help="what goes to stderr besides errors: progress lines without a terminal; "
                              "debug adds the libraries' own log (canopen, python-can)")
@@ -72,6 +107,17 @@ def _parser() -> argparse.ArgumentParser:
     group = config.add_mutually_exclusive_group(required=True)
     group.add_argument("--defaults", action="store_true", help="print the complete default pointing.toml")
     group.add_argument("--check", type=Path, metavar="FILE", help="validate FILE and print it resolved")
+    from pointing import assets
+
+    group.add_argument("--example", choices=list(assets.EXAMPLE_CONFIGS),
+                       help="print an example config shipped with the package: "
+                            + "; ".join(f"{k}: {v[1]}" for k, v in assets.EXAMPLE_CONFIGS.items()))
+
+    layout = sub.add_parser("layout", help="write the Foxglove layout for a recorded session (Layout -> Import)")
+    layout.add_argument("--out", type=Path, required=True, metavar="FILE", help="where to write the layout (JSON)")
+    layout.add_argument("--studio-1.48", dest="studio", action="store_true",
+                        help="the layout for Foxglove Studio 1.x and its forks (Lichtblick), whose camera "
+                             "panel is ImageViewPanel")
 
     look = sub.add_parser("look", help="take one frame, run the vision, save it with a mask overlay")
     _add_common(look)
@@ -106,6 +152,15 @@ def _parser() -> argparse.ArgumentParser:
     calibrate_flags.add_parser(sub, _add_common)
     _add_sweep_parser(sub)
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pointing-stack")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
 
 
 def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
@@ -198,6 +253,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level="DEBUG" if level == "DEBUG" else "WARNING",
                         format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S", stream=sys.stderr)
     logging.getLogger("pointing").setLevel(level)
+    if not args.debug:
+        quiet_third_party()
     try:
         with signals.raised():
             return _dispatch(args)
@@ -224,6 +281,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                        "(or run with --debug)")
 
 
+OURS = r"(firmware_iface|hal|segmentation|sim_backend|pointing|calibration)(\.|$)"
+
+
+def quiet_third_party() -> None:
+    """Keep the libraries' own warnings off the terminal (OpenCV's native log, which names
+    every backend it tried when a camera is missing, and Python warnings raised in other
+    packages): our one line says what went wrong. `--debug` leaves them all on."""
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")  # read when cv2 is first imported
+    if "cv2" in sys.modules:  # already imported (a script calling main): tell it directly
+        sys.modules["cv2"].utils.logging.setLogLevel(sys.modules["cv2"].utils.logging.LOG_LEVEL_ERROR)
+    warnings.filterwarnings("ignore")
+    warnings.filterwarnings("default", module=OURS)
+
+
 def _say(code: int, line: str) -> int:
     print(f"pointing: {shorten(line)}", file=sys.stderr)
     return code
@@ -241,6 +312,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         from pointing.cli import config_cmd
 
         return config_cmd.main(args)
+    if args.command == "layout":
+        from pointing.cli import config_cmd
+
+        return config_cmd.layout(args)
     if args.command == "look":
         from pointing.cli import look_cmd
 

@@ -3,6 +3,7 @@ workloads, and print what they promise."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -62,6 +63,14 @@ def test_run_and_plot_then_read_its_session_with_the_stock_reader(tmp_path: Path
     for topic in ("/arm/joints", "/camera/image", "/learner", "/events"):
         assert re.search(rf"{topic}: [1-9]\d* messages", session), session
     assert "last learner tick: {'tick':" in session
+    # the tour's next steps on that run: with --json, stdout is one JSON object and nothing else
+    tour = (["evaluate", run, "--json", "--reach-targets", "2", "--point-targets", "2"], ["replay", run, "--json"])
+    for args in tour:
+        done = subprocess.run([sys.executable, "-m", "pointing.cli", *map(str, args)], capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 0, done.stderr
+        assert isinstance(json.loads(done.stdout), dict), args
+    assert json.loads(done.stdout)["identical"] is True
 
 
 @pytest.mark.slow

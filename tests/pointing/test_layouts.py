@@ -1,4 +1,5 @@
-"""The Foxglove layouts in docs/ name only topics a recording has, and the same panels."""
+"""The Foxglove layouts the package ships (`pointing layout`) name only topics a recording has,
+and the same panels."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 
 from pointing.record import topics
 
-DOCS = Path(__file__).resolve().parents[2] / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "pointing" / "assets"
 RECORDED = {*topics.SCHEMAS, topics.IMAGE, topics.ANNOTATIONS}
 
 

@@ -131,7 +131,7 @@ def test_a_new_run_refuses_a_directory_that_holds_one(finished_run):
 
 
 def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
-    """docs/other-arm.toml (the other arm of docs/sweeps.md): the run measures that arm's workspace
+    """The shipped example other-arm.toml (the other arm of docs/sweeps.md): the run measures that arm's workspace
     and eye, and learns to point from them."""
     from pathlib import Path
 
@@ -139,7 +139,7 @@ def test_another_arm_given_only_by_config_runs_with_its_own_eye(tmp_path):
     from pointing.setup.camera_model import eye_px, workspace_box_px
     from pointing.setup.config import load
 
-    other = Path(__file__).parents[2] / "docs" / "other-arm.toml"
+    other = Path(__file__).parents[2] / "pointing" / "assets" / "other-arm.toml"
     config = short_config(tmp_path, other.read_text())
     done = pointing("run", "--config", str(config), "--out", str(tmp_path / "run"))
     assert done.returncode == 0, done.stderr
