@@ -31,7 +31,14 @@ class Degrees(float):
 
     @classmethod
     def from_radians(cls, value: float) -> Degrees:
-        """The angle `value` radians, in degrees."""
+        """The angle `value` radians, in degrees.
+
+        Args:
+            value: an angle in radians.
+
+        Raises:
+            ValueError: `value` is NaN or infinite.
+        """
         return cls(math.degrees(value))
 
     @property
@@ -52,7 +59,11 @@ class Joints(NamedTuple):
 
     @classmethod
     def from_radians(cls, positions: Any) -> Joints:
-        """From the HAL's (J1, J2) in radians."""
+        """From the HAL's (J1, J2) in radians.
+
+        Args:
+            positions: a sequence whose first two entries are J1 and J2, radians.
+        """
         return cls(Degrees.from_radians(float(positions[0])), Degrees.from_radians(float(positions[1])))
 
 

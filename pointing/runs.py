@@ -61,7 +61,11 @@ class Evaluation:
 
     @classmethod
     def from_json(cls, e: dict[str, Any]) -> Evaluation:
-        """From the `evaluation` object of `metrics.json` or `pointing evaluate --json`."""
+        """From the `evaluation` object of `metrics.json` or `pointing evaluate --json`.
+
+        Args:
+            e: that object, parsed.
+        """
         reach, angle = e.get("reach_error_px") or {}, e.get("pointing_angle_error_deg") or {}
         return cls(reach.get("mean"), reach.get("p95"), e.get("reach_success_rate"), e.get("pointing_success_rate"),
                    angle.get("mean"), int(e.get("n_reach") or 0), int(e.get("n_point") or 0),
@@ -100,7 +104,14 @@ class Metrics:
 
     @classmethod
     def from_json(cls, m: dict[str, Any]) -> Metrics:
-        """From the parsed `metrics.json`."""
+        """From the parsed `metrics.json`.
+
+        Args:
+            m: the document.
+
+        Raises:
+            KeyError: a key scripts may rely on is missing (not a metrics.json).
+        """
         p = m["pointing"]
         return cls(
             m["backend"], int(m["seed"]), float(m["wall_time_s"]), m["config_hash"],
@@ -113,6 +124,9 @@ class Metrics:
     @classmethod
     def read(cls, run_dir: str | Path) -> Metrics:
         """A run directory's metrics.
+
+        Args:
+            run_dir: the run directory.
 
         Raises:
             hal.config_error.ConfigError: the run has not finished (no readable metrics.json).

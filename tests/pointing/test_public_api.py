@@ -67,6 +67,8 @@ def _public_callables():
         yield name, obj
         if inspect.isclass(obj):
             for attr, member in vars(obj).items():
+                if isinstance(member, classmethod):
+                    member = member.__func__
                 if not attr.startswith("_") and (inspect.isfunction(member) or isinstance(member, property)):
                     yield f"{name}.{attr}", member
 
@@ -76,7 +78,7 @@ def test_every_public_name_is_documented(name, obj) -> None:
     doc = inspect.getdoc(obj.fget if isinstance(obj, property) else obj)
     assert doc, f"{name} has no docstring"
     function = obj if inspect.isfunction(obj) else None
-    if function is not None and inspect.signature(function).parameters.keys() - {"self"}:
+    if function is not None and inspect.signature(function).parameters.keys() - {"self", "cls"}:
         assert "Args:" in doc, f"{name}: parameters undocumented"
     if function is not None and function.__name__ in {"open_robot", "run", "evaluate", "replay", "sweep",
                                                       "load_config", "move_to", "detect", "joints", "frame",
