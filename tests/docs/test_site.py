@@ -15,6 +15,8 @@ import pytest
 from pointing.cli.main import _parser
 from pointing.setup.defaults import render_defaults
 
+# One build of the site for the module: its tests stay on one xdist worker (--dist loadgroup).
+pytestmark = pytest.mark.xdist_group("docs-site")
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
