@@ -9,6 +9,7 @@ number is ambiguous, and a wrong guess drives the arm into its limits with nothi
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, NamedTuple
 
 
@@ -19,15 +20,16 @@ class Degrees(float):
     `float` back, which the API refuses: say again that a computed value is in degrees.
 
     Raises:
+        TypeError: the value is not a real number.
         ValueError: the value is NaN or infinite.
     """
 
     def __new__(cls, value: float) -> Degrees:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):  # numpy's scalars are Real
             raise TypeError(f"Degrees takes a number, got {type(value).__name__}")
         if not math.isfinite(value):
             raise ValueError(f"Degrees({value}): an angle must be finite")
-        return super().__new__(cls, value)
+        return super().__new__(cls, float(value))
 
     @classmethod
     def from_radians(cls, value: float) -> Degrees:
@@ -79,7 +81,7 @@ def degrees(value: object, name: str) -> Degrees:
     """
     if isinstance(value, Degrees):
         return value
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
         raise TypeError(f"{name}={value!r}: a bare number has no unit; pass pointing.Degrees({value!r}) "
                         f"for degrees or pointing.Degrees.from_radians({value!r}) for radians")
     raise TypeError(f"{name}: expected pointing.Degrees, got {type(value).__name__}")

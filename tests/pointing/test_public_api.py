@@ -6,6 +6,7 @@ from __future__ import annotations
 import inspect
 import math
 
+import numpy as np
 import pytest
 
 import pointing
@@ -20,7 +21,7 @@ def robot():
 
 def test_a_bare_number_is_refused_and_the_arm_does_not_move(robot) -> None:
     before = robot.joints()
-    for j1, j2 in ((1.57, 2.0), (95, pointing.Degrees(150)), (pointing.Degrees(95), 150.0)):
+    for j1, j2 in ((1.57, 2.0), (95, pointing.Degrees(150)), (pointing.Degrees(95), np.float64(150))):
         with pytest.raises(TypeError, match="no unit"):
             robot.move_to(j1, j2)
     assert robot.joints() == pytest.approx(before)
@@ -48,6 +49,7 @@ def test_degrees_are_finite_numbers_and_convert_both_ways() -> None:
     assert pointing.Degrees(180).radians == pytest.approx(math.pi)
     with pytest.raises(ValueError, match="finite"):
         pointing.Degrees(math.nan)
+    assert pointing.Degrees(np.float64(90)) == 90 and pointing.Degrees(np.int64(90)) == 90
     with pytest.raises(TypeError):
         pointing.Degrees("90")  # type: ignore[arg-type]
 
