@@ -1,0 +1,1 @@
+"""The public Python API's modules; `pointing` (its __init__) exposes their names."""
