@@ -82,10 +82,14 @@ class _Interrupted(BaseException):
     """A signal that came while a tick waited for the person at the keyboard (not an Exception,
     so that nothing between the prompt and the loop takes it for an error of its own)."""
 
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
 
 @contextmanager
 def _signals_noted() -> Iterator[list[int]]:
-    """SIGINT and SIGTERM only note themselves while the loop runs; the loop stops at the next
+    """SIGINT, SIGTERM and SIGHUP only note themselves while a session runs; the loop stops at the next
     tick boundary, where the state is whole, instead of wherever the signal fell. A tick that
     waits for the person's input is interrupted instead (they pressed Ctrl-C at the prompt),
     and the run stops as the tick began."""
@@ -236,17 +240,24 @@ class Runner:
                 self.directory.close()  # the run's lock and log go with the session that failed to open
                 raise
         self.listener = robot.demonstrator
-        try:
-            experiment = self._bring_up(robot, learner, state, rng, world_snapshot, motion, resumed, started)
-            self._loop(robot, experiment, started)
-        except BaseException:
-            self.directory.close()
-            raise
-        finally:
-            self.lines_now = self._line_counters(robot)
-            self._stop_recording(robot)
-            self.listener = None
-            robot.close()
+        # Signals are noted, not raised, from bring-up to the devices' close: the loop acts on
+        # one at its next tick boundary, and a second one (Ctrl-C twice) cannot cut the
+        # checkpoint, the recording or the devices' close short.
+        with _signals_noted() as signals:
+            try:
+                try:
+                    experiment = self._bring_up(robot, learner, state, rng, world_snapshot, motion, resumed, started)
+                except _Interrupted as stop:  # at a prompt of the bring-up: the checkpoint read stands
+                    raise Stopped(stop.signum, state.tick, self.directory.path) from None
+                self._loop(robot, experiment, started, signals)
+            except BaseException:
+                self.directory.close()
+                raise
+            finally:
+                self.lines_now = self._line_counters(robot)
+                self._stop_recording(robot)
+                self.listener = None
+                robot.close()
         return self._finish(learner, state, started)
 
     def _bring_up(self, robot: Robot, learner: Learner, state: RunState, rng: np.random.Generator,
@@ -293,38 +304,37 @@ class Runner:
             self._checkpoint(robot, experiment, started)
         return experiment
 
-    def _loop(self, robot: Robot, experiment: Experiment, started: float) -> None:
+    def _loop(self, robot: Robot, experiment: Experiment, started: float, signals: list[int]) -> None:
         """Tick until the experiment is done: a signal stops it at the next tick boundary
         (or at the person's prompt), a device fault inside a tick checkpoints the tick's start,
         a due checkpoint is written with the arm at rest."""
         drills = self._drills(robot)
         trace = LearnerTrace()
         state = experiment.state
-        with _signals_noted() as signals:
-            while not experiment.done:
-                start = self._tick_start(robot, experiment)
-                if signals:
-                    self._stop(robot, experiment, started, signals[0], start)
+        while not experiment.done:
+            start = self._tick_start(robot, experiment)
+            if signals:
+                self._stop(robot, experiment, started, signals[0], start)
+            try:
+                if drills is not None:
+                    drills.at_tick(state.tick)
+                trace.start(experiment)
+                due = experiment.tick()
+                if self.recorder is not None:
+                    self.recorder.learner(trace.after(experiment))
+            except HalError as exc:
+                self._fault(robot, experiment, started, exc, start)
+                raise
+            except _Interrupted:
+                self._stop(robot, experiment, started, signals[0], start, mid_tick=True)
+            if self.on_tick is not None:
+                self.on_tick(experiment)
+            if due:
                 try:
-                    if drills is not None:
-                        drills.at_tick(state.tick)
-                    trace.start(experiment)
-                    due = experiment.tick()
-                    if self.recorder is not None:
-                        self.recorder.learner(trace.after(experiment))
+                    self._checkpoint(robot, experiment, started)
                 except HalError as exc:
-                    self._fault(robot, experiment, started, exc, start)
+                    self._fault(robot, experiment, started, exc, None)
                     raise
-                except _Interrupted:
-                    self._stop(robot, experiment, started, signals[0], start, mid_tick=True)
-                if self.on_tick is not None:
-                    self.on_tick(experiment)
-                if due:
-                    try:
-                        self._checkpoint(robot, experiment, started)
-                    except HalError as exc:
-                        self._fault(robot, experiment, started, exc, None)
-                        raise
 
     def _finish(self, learner: Learner, state: RunState, started: float) -> RunOutcome:
         """Learning is over and the devices closed: the evaluation, then the metrics (written

@@ -23,15 +23,17 @@ def straight(tmp_path_factory):
     return config, metrics(directory / "run")
 
 
-@pytest.mark.parametrize(("signum", "code", "stage"), [(signal.SIGINT, 130, "c_attempt"),
-                                                         (signal.SIGTERM, 143, "c_attempt")])
+@pytest.mark.parametrize(("signum", "code", "stage", "times"), [(signal.SIGINT, 130, "c_attempt", 1),
+                                                                  (signal.SIGTERM, 143, "c_attempt", 1),
+                                                                  (signal.SIGINT, 130, "b_reach_in_range", 2)])
 def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
-        tmp_path, straight, signum, code, stage):
+        tmp_path, straight, signum, code, stage, times):
     config, expected = straight
     run = tmp_path / "run"
     proc = start("run", "--config", str(config), "--out", str(run))
     wait_for_stage(run, stage, proc)
-    proc.send_signal(signum)
+    for _ in range(times):  # twice: Ctrl-C pressed again at once, while the first stop is written
+        proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
     lines = [line for line in err.splitlines() if line.startswith("pointing")]  # not the progress lines
