@@ -12,50 +12,19 @@ from __future__ import annotations
 import struct
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import serial
 
+from firmware_iface.serial_bus.transaction import BusClient, ClientStats, Pending
+
 from . import protocol
 from .control_table import OPERATING_MODES, XM430_W350, ModelSpec, hardware_error_names
-from .errors import (
-    ChecksumError,
-    DynamixelError,
-    HardwareAlert,
-    PacketError,
-    ReplySkipped,
-    ResponseTimeout,
-    StatusError,
-    TransientError,
-)
+from .errors import DynamixelError, HardwareAlert, PacketError, StatusError, TransientError
 from .protocol import Packet, PacketDecoder, StatusPacket
 
-
-@dataclass
-class ClientStats:
-    """Counters of what went wrong on the line; retried errors are counted, not fatal."""
-
-    requests: int = 0
-    retries: int = 0
-    timeouts: int = 0  # lost replies: waited out, or skipped (below)
-    skipped_replies: int = 0  # of those, seen lost at once: a later servo of a sync read answered
-    checksum_errors: int = 0
-    packet_errors: int = 0
-    status_errors: int = 0
-    failures: int = 0  # requests that ran out of retries
-    merged_sync_reads: int = 0  # sync reads completed from the replies of several attempts
-
-    def count(self, error: DynamixelError) -> None:
-        if isinstance(error, ResponseTimeout):
-            self.timeouts += 1
-            self.skipped_replies += isinstance(error, ReplySkipped)
-        elif isinstance(error, ChecksumError):
-            self.checksum_errors += 1
-        elif isinstance(error, PacketError):
-            self.packet_errors += 1
-        elif isinstance(error, StatusError):
-            self.status_errors += 1
+__all__ = ["ClientStats", "DynamixelClient", "PingResult"]
 
 
 @dataclass(frozen=True)
@@ -65,31 +34,13 @@ class PingResult:
     firmware_version: int
 
 
-@dataclass
-class _Pending:
-    """What one request waits for: these ids, each with a status of this many bytes; `in_order`
-    when they answer one after the other in the order listed (a sync read), `fast` when they
-    all answer in one status packet from the broadcast id (a fast sync read)."""
+class DynamixelClient(BusClient):
+    """Talks Protocol 2.0 to a chain of servos on one serial port (the request/retry engine,
+    its class knobs `timeout_s` / `retries` and per-call `retries=` are `BusClient`'s)."""
 
-    ids: list[int]
-    length: int | None  # None: any parameter length is accepted (ping, write)
-    in_order: bool = False
-    fast: bool = False
-    replies: dict[int, StatusPacket] = field(default_factory=dict)
-
-
-class DynamixelClient:
-    """Talks Protocol 2.0 to a chain of servos on one serial port.
-
-    `timeout_s` and `retries` are class attributes so tests (and slow bridges) can change
-    them for every client at once; instances may override them in the constructor. Every
-    request also takes `retries=` for that one call (a stop that must not wait out a dead
-    line asks for none), which leaves the client's own setting alone.
-    """
-
-    timeout_s: float = 0.1
-    retries: int = 2
     baudrate: ClassVar[int] = 57600
+    refusals: ClassVar[tuple[type[DynamixelError], ...]] = (StatusError,)
+    has_fast_sync_read: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -101,20 +52,11 @@ class DynamixelClient:
         spec: ModelSpec = XM430_W350,
         open_port: Callable[..., Any] = serial.serial_for_url,
     ) -> None:
-        if timeout_s is not None:
-            self.timeout_s = timeout_s
-        if retries is not None:
-            self.retries = retries
-        self.url = url
         self.spec = spec
-        self.stats = ClientStats()
-        self._decoder = PacketDecoder()
-        self._port = open_port(url, baudrate=baudrate or self.baudrate, timeout=self.timeout_s)
+        super().__init__(url, PacketDecoder(), baudrate=baudrate, timeout_s=timeout_s, retries=retries,
+                         open_port=open_port)
 
     # --- lifecycle ---------------------------------------------------------------------------
-
-    def close(self) -> None:
-        self._port.close()
 
     def __enter__(self) -> DynamixelClient:
         return self
@@ -241,87 +183,17 @@ class DynamixelClient:
         bits = reg.decode(self.read(device_id, reg.address, reg.size, allow_alert=True))
         return bits, hardware_error_names(bits)
 
-    # --- the transaction ---------------------------------------------------------------------
+    # --- the protocol's side of the transaction -----------------------------------------------
 
-    def _request(
-        self, frame: bytes, ids: list[int], length: int | None, *, allow_alert: bool = False,
-        in_order: bool = False, fast: bool = False, retries: int | None = None,
-    ) -> dict[int, StatusPacket]:
-        """One request and its replies, retried `retries` times (the client's `retries` when
-        None) on what a retry may cure."""
-        retries = self.retries if retries is None else retries
-        if retries < 0:
-            raise ValueError(f"retries must be >= 0, got {retries}")
-        self.stats.requests += 1
-        kept: dict[int, StatusPacket] = {}  # a sync read's replies from its failed attempts
-        for attempt in range(retries + 1):
-            pending = _Pending(ids, length, in_order, fast)
-            try:
-                replies = self._exchange(frame, pending)
-                break
-            except (TransientError, StatusError) as error:
-                self.stats.count(error)
-                if in_order and isinstance(error, TransientError):
-                    # Each servo's newest reply counts, whichever attempt brought it.
-                    kept.update(pending.replies)
-                    if all(i in kept for i in ids):
-                        self.stats.merged_sync_reads += 1
-                        replies = {i: kept[i] for i in ids}
-                        break
-                retriable = isinstance(error, TransientError) or (isinstance(error, StatusError) and error.transient)
-                if not retriable or attempt == retries:
-                    self.stats.failures += 1
-                    raise
-                self.stats.retries += 1
-        for reply in replies.values():
-            if reply.alert and not allow_alert:
-                self._raise_alert(reply.id)
-        return replies
-
-    def _raise_alert(self, device_id: int) -> None:
+    def _raise_alert(self, reply: StatusPacket) -> None:
+        device_id = reply.id
         try:
             bits, names = self.read_hardware_error(device_id)
         except DynamixelError:
             raise HardwareAlert(device_id) from None
         raise HardwareAlert(device_id, bits, names)
 
-    def _send(self, frame: bytes) -> None:
-        # A late reply to an earlier attempt must not be taken for this one's.
-        self._port.reset_input_buffer()
-        self._decoder.clear()
-        self._port.write(frame)
-        self._port.flush()
-
-    def _exchange(self, frame: bytes, pending: _Pending) -> dict[int, StatusPacket]:
-        self._send(frame)
-        deadline = time.monotonic() + self.timeout_s
-        failed: TransientError | None = None  # of a sync read: raised once the last servo had its turn
-        while True:
-            try:
-                for packet in self._decoder:
-                    self._accept(packet, pending)
-                    if len(pending.replies) == len(pending.ids):
-                        return pending.replies
-            except TransientError as error:
-                if not pending.in_order:
-                    raise
-                # The rest of the reply train is still read, so that none of it is taken for a
-                # reply to the retry.
-                failed = failed or error
-            if pending.in_order and pending.ids[-1] in pending.replies:
-                missing = [i for i in pending.ids if i not in pending.replies]
-                raise failed or ReplySkipped(missing, pending.ids[-1], self.timeout_s)
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                if failed is not None:
-                    raise failed
-                missing = [i for i in pending.ids if i not in pending.replies]
-                raise ResponseTimeout(missing[0] if len(missing) == 1 else None, self.timeout_s)
-            self._port.timeout = remaining
-            chunk = self._port.read(max(1, self._port.in_waiting))
-            self._decoder.feed(chunk)
-
-    def _accept(self, packet: Packet, pending: _Pending) -> None:
+    def _accept(self, packet: Packet, pending: Pending) -> None:
         if packet.instruction != protocol.STATUS:
             return  # another device's traffic, or an echo on a half-duplex adapter
         if pending.fast and packet.id == protocol.BROADCAST_ID and pending.length is not None:

@@ -7,40 +7,23 @@
 
 from __future__ import annotations
 
-import logging
-import os
-import select
-import threading
 import time
-import tty
-from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
+
+from firmware_iface.serial_bus.pty_server import ManualClock, PtyChainServer
 
 from .chain import REPLY_LEVELS, ServoChain
 from .control_table import XM430_W350, ModelSpec
-from .errors import RESULT_FAIL, ChecksumError, DynamixelError
+from .errors import RESULT_FAIL, ChecksumError
 from .faults import LineFaults
 from .protocol import BROADCAST_ID, Packet, PacketDecoder
 from .records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
 from .servo_model import HW_OVERLOAD_BIT, EmulatedServo
 
-logger = logging.getLogger(__name__)
+__all__ = ["DynamixelChainEmulator", "ManualClock"]
 
 
-class ManualClock:
-    """A clock tests advance by hand, so the motion model is deterministic."""
-
-    def __init__(self, start: float = 0.0) -> None:
-        self.now = start
-
-    def __call__(self) -> float:
-        return self.now
-
-    def advance(self, seconds: float) -> None:
-        self.now += seconds
-
-
-class DynamixelChainEmulator:
+class DynamixelChainEmulator(PtyChainServer):
     """Stateful emulator of a daisy chain of Dynamixel XM430-W350 servos on a pseudo-terminal.
 
     Each servo has the X-series control table as a byte array and follows the ROBOTIS
@@ -76,15 +59,13 @@ class DynamixelChainEmulator:
     outside the limits reached the wire; `refusals` every write a servo refused, with the reason
     in words; `servos` gives each servo.
 
-    The chain never stops serving: a frame whose CRC does not match is answered with a CRC error
-    by the servo it names (counted in `crc_errors`); any other mangled instruction is dropped
-    unanswered, as on the real bus, and counted in `dropped_frames`, and so is a frame the line
-    falls silent in (for the
-    serving thread's 20 ms poll); a fault of the emulator itself while it handles a packet or
-    serves the line (a bug, never the host's) is counted by type in `handler_faults`, kept in
-    `last_handler_fault` and logged, and the packet gets a status packet with error
-    'result_fail' (a unicast instruction to a servo on the chain) or no reply at all.
+    The chain never stops serving (`PtyChainServer`): a frame whose CRC does not match is
+    answered with a CRC error by the servo it names (counted in `crc_errors`); a fault of the
+    emulator itself gets a status packet with error 'result_fail' (a unicast instruction to a
+    servo on the chain) or no reply at all.
     """
+
+    thread_name = "dynamixel-emulator"
 
     def __init__(
         self,
@@ -98,8 +79,8 @@ class DynamixelChainEmulator:
         encoder_offset_ticks: Mapping[int, int] | None = None,
         log_limit: int = LOG_LIMIT,
     ) -> None:
+        super().__init__(PacketDecoder(), faults)
         self.spec = spec
-        self.faults = faults or LineFaults()
         self.goal_log: BoundedLog[GoalRecord] = BoundedLog(log_limit)
         self.refusals: BoundedLog[Refusal] = BoundedLog(log_limit)
         offsets = dict(encoder_offset_ticks or {})
@@ -109,22 +90,11 @@ class DynamixelChainEmulator:
             for i in ids
         ]
         self.chain = ServoChain(self.servos, fast_reads=fast_sync_read)
-        self.lock = threading.RLock()
-        self.handled = 0  # instruction packets handled (for a caller that must wait for them)
-        self.dropped_frames = 0  # mangled instructions (bad length or id, line gone quiet), unanswered
-        self.crc_errors = 0  # instructions whose CRC did not match, answered with a CRC error
-        self.handler_faults: Counter[str] = Counter()  # the emulator's own faults, by exception type
-        self.last_handler_fault: Exception | None = None
-        self._handled_changed = threading.Condition(self.lock)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._master, self._slave = os.openpty()
-        # Raw before anyone opens it: no echo, no line editing, no CR/LF translation.
-        tty.setraw(self._slave)
-        # Never block on a host that stopped reading: like a real bus, unread bytes are lost.
-        os.set_blocking(self._master, False)
-        self.port = os.ttyname(self._slave)
-        self._decoder = PacketDecoder()
+
+    @property
+    def crc_errors(self) -> int:
+        """Instructions whose CRC did not match, answered with a CRC error."""
+        return self.checksum_errors
 
     # --- the servos --------------------------------------------------------------------------
 
@@ -148,31 +118,10 @@ class DynamixelChainEmulator:
 
     # --- the instructions --------------------------------------------------------------------
 
-    def wait_until_handled(self, count: int, timeout_s: float) -> bool:
-        """Until `handled` reaches `count`; False when `timeout_s` passed first."""
-        with self._handled_changed:
-            return self._handled_changed.wait_for(lambda: self.handled >= count, timeout_s)
+    def _answer(self, packet: Packet) -> list[bytes]:
+        return self.chain.answer(packet)
 
-    def handle(self, packet: Packet) -> list[bytes]:
-        """The status frames the chain sends back for one instruction packet (no line faults).
-        Never raises: see the class doc for what a fault of the emulator becomes."""
-        with self.lock:
-            try:
-                return self.chain.answer(packet)
-            except Exception as exc:  # noqa: BLE001 - the chain must keep serving whatever happens
-                return self._handler_fault(packet, exc)
-            finally:
-                self.handled += 1
-                self._handled_changed.notify_all()
-
-    def _count_fault(self, exc: Exception, what: object) -> None:
-        self.handler_faults[type(exc).__name__] += 1
-        self.last_handler_fault = exc
-        logger.warning("fault of the emulator on %s while handling %s (counted in handler_faults)",
-                       self.port, what, exc_info=exc)
-
-    def _handler_fault(self, packet: Packet, exc: Exception) -> list[bytes]:
-        self._count_fault(exc, packet)
+    def _fault_reply(self, packet: Packet) -> list[bytes]:
         level = REPLY_LEVELS.get(packet.instruction)
         if packet.id == BROADCAST_ID or level is None:
             return []
@@ -185,94 +134,5 @@ class DynamixelChainEmulator:
             return []
         return [] if reply is None else [reply]
 
-    def feed(self, data: bytes) -> Iterator[bytes]:
-        """The status frames the chain sends back for `data`, the bytes as they came off the line
-        (no line faults): what the serving thread does with every read from the pseudo-terminal.
-        Split frames are kept until the rest arrives; never raises."""
-        self._decoder.feed(data)
-        while True:
-            try:
-                packet = self._decoder.next_packet()
-            except ChecksumError as error:
-                self.crc_errors += 1
-                if error.device_id is not None:
-                    with self.lock:
-                        replies = self.chain.crc_error(error.device_id)
-                    yield from replies
-                continue
-            except DynamixelError:
-                self.dropped_frames += 1  # a mangled instruction gets no answer, as on the real bus
-                continue
-            if packet is None:
-                return
-            yield from self.handle(packet)
-
-    def line_quiet(self) -> None:
-        """The line went quiet: a frame received only in part is dropped, like a servo's
-        reception timeout, so noise that looked like the start of a long frame cannot swallow
-        the next instructions while it waits for the rest."""
-        if self._decoder.pending:
-            self._decoder.clear()
-            self.dropped_frames += 1
-
-    # --- serving the pseudo-terminal ---------------------------------------------------------
-
-    def _serve_once(self, wait_s: float) -> None:
-        ready, _, _ = select.select([self._master], [], [], wait_s)
-        if not ready:
-            self.line_quiet()
-            return
-        try:
-            data = os.read(self._master, 4096)
-        except BlockingIOError:
-            return
-        for frame in self.feed(data):
-            out, wait = self.faults.apply(frame)
-            if wait:
-                time.sleep(wait)
-            if out is not None:
-                self._write(out)
-
-    def _write(self, frame: bytes) -> None:
-        try:
-            os.write(self._master, frame)
-        except BlockingIOError:
-            pass
-
-    def serve_forever(self) -> None:
-        """Answer the pseudo-terminal until `stop()` (or Ctrl-C in the foreground)."""
-        self._stop.clear()
-        try:
-            while not self._stop.is_set():
-                try:
-                    self._serve_once(0.02)
-                except Exception as exc:  # noqa: BLE001 - a fault of ours must not silence the chain
-                    self._count_fault(exc, "the line")
-                    self._stop.wait(0.02)  # a fault that repeats must not spin a core
-        except KeyboardInterrupt:
-            pass
-
-    def start(self) -> DynamixelChainEmulator:
-        self._thread = threading.Thread(target=self.serve_forever, name="dynamixel-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
-            self._thread = None
-
-    def close(self) -> None:
-        self.stop()
-        for fd in (self._master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self) -> DynamixelChainEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def _checksum_replies(self, error: ChecksumError) -> list[bytes]:
+        return [] if error.device_id is None else self.chain.crc_error(error.device_id)
