@@ -1,0 +1,81 @@
+"""A chain of emulated STS3215 servos behind a pseudo-terminal.
+
+    emu = FeetechChainEmulator(ids=range(1, 7))
+    emu.start()                      # serving thread; or emu.serve_forever() in the foreground
+    client = FeetechClient(emu.port)
+
+Knobs and records as on the Dynamixel chain's emulator: `clock`, seeded `faults`,
+`encoder_offset_ticks`, `goal_log` / `refusals` (bounded logs), `set_stuck`,
+`inject_hardware_error(id, bit)` (a status bit; one the unloading condition names drops
+torque), `set_joint_ticks` for an outside physics model, `power_cycle(id)` (what the EEPROM
+lock kept is what comes back). The line never dies (`PtyChainServer`); a frame with a bad
+checksum gets no reply, as the servo's status byte has no bit for it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Mapping
+
+from firmware_iface.serial_bus.faults import LineFaults
+from firmware_iface.serial_bus.pty_server import PtyChainServer
+from firmware_iface.serial_bus.records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
+
+from .chain import ServoChain
+from .memory_table import OVERLOAD_BIT, STS3215, ModelSpec
+from .protocol import Packet, PacketDecoder
+from .servo_model import EmulatedServo
+
+__all__ = ["FeetechChainEmulator"]
+
+
+class FeetechChainEmulator(PtyChainServer):
+    """Stateful emulator of a daisy chain of Feetech STS3215 servos on a pseudo-terminal."""
+
+    thread_name = "feetech-emulator"
+
+    def __init__(
+        self,
+        ids: Iterable[int] = range(1, 7),
+        *,
+        spec: ModelSpec = STS3215,
+        clock: Callable[[], float] = time.monotonic,
+        faults: LineFaults | None = None,
+        encoder_offset_ticks: Mapping[int, int] | None = None,
+        log_limit: int = LOG_LIMIT,
+    ) -> None:
+        super().__init__(PacketDecoder(), faults)
+        self.spec = spec
+        self.goal_log: BoundedLog[GoalRecord] = BoundedLog(log_limit)
+        self.refusals: BoundedLog[Refusal] = BoundedLog(log_limit)
+        offsets = dict(encoder_offset_ticks or {})
+        self.servos = [
+            EmulatedServo(i, spec, clock, self.goal_log, self.refusals, encoder_offset_ticks=offsets.get(i, 0))
+            for i in ids
+        ]
+        self.chain = ServoChain(self.servos)
+
+    def servo(self, device_id: int) -> EmulatedServo:
+        servo = self.chain.find(device_id)
+        if servo is None:
+            raise KeyError(f"no servo with id {device_id} on the chain {self.port}")
+        return servo
+
+    def set_stuck(self, device_id: int, stuck: bool = True) -> None:
+        with self.lock:
+            self.servo(device_id).stuck = stuck
+
+    def inject_hardware_error(self, device_id: int, bit: int = OVERLOAD_BIT) -> None:
+        with self.lock:
+            self.servo(device_id).raise_hardware_error(bit)
+
+    def set_joint_ticks(self, device_id: int, ticks: float) -> None:
+        with self.lock:
+            self.servo(device_id).set_joint_ticks(ticks)
+
+    def power_cycle(self, device_id: int) -> None:
+        with self.lock:
+            self.servo(device_id).power_cycle()
+
+    def _answer(self, packet: Packet) -> list[bytes]:
+        return self.chain.answer(packet)
