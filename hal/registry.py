@@ -127,11 +127,18 @@ BACKENDS: dict[str, BackendDescriptor] = {
         BackendDescriptor("serial-emu", "sim", "sim_backend.emulated_serial",
                           "the Dynamixel code against an emulated servo chain on a pseudo-terminal", simulated=True,
                           zero_offsets=("dynamixel", "zero_offset_ticks")),
+        BackendDescriptor("feetech-emu", "sim", "sim_backend.emulated_feetech",
+                          "the Feetech STS code against an emulated STS3215 chain on a pseudo-terminal",
+                          simulated=True, zero_offsets=("feetech", "zero_offset_ticks")),
         BackendDescriptor("can", "can", "hal.lab.can_robot", "the lab's arm on CiA 402 drives over CANopen",
                           simulated=False, device_env="POINTING_TEST_CAN_CHANNEL", device_option="channel",
                           zero_offsets=("zero_offset_counts",)),
         BackendDescriptor("serial", "serial", "hal.lab.serial_robot", "the lab's arm on Dynamixel servos",
                           simulated=False, device_env="POINTING_TEST_SERIAL_PORT", device_option="port",
+                          zero_offsets=("zero_offset_ticks",)),
+        BackendDescriptor("feetech", "feetech", "hal.lab.feetech_robot",
+                          "the lab's arm on Feetech STS servos (STS3215: SO-100 / SO-101)", simulated=False,
+                          device_env="POINTING_TEST_FEETECH_PORT", device_option="port",
                           zero_offsets=("zero_offset_ticks",)),
     )
 }

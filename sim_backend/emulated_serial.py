@@ -24,6 +24,7 @@ a resumed session and the evaluation draw theirs afresh (`hal.truth.FaultDrills.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,7 @@ import serial
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults
 from hal.lab.dynamixel_arm import DynamixelArm, JointCalibration
+from hal.lab.servo_chain_arm import ServoChainArm
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
 from sim_backend.backend import assemble
@@ -41,7 +43,7 @@ from sim_backend.options import Options
 from sim_backend.resume import SimResumable
 from sim_backend.world import SimWorld
 
-__all__ = ["EmulatorOptions", "Options", "ServoBridge", "open_robot"]
+__all__ = ["EmulatorOptions", "Options", "ServoBridge", "open_bridged_robot", "open_robot"]
 
 
 class _FrameCounter:
@@ -71,7 +73,7 @@ class ServoBridge:
     def __init__(
         self,
         world: SimWorld,
-        emulator: DynamixelChainEmulator,
+        emulator: Any,  # a serial chain emulator: Dynamixel's or Feetech's
         calibration: tuple[JointCalibration, ...],
         frames: _FrameCounter,
     ) -> None:
@@ -86,7 +88,7 @@ class ServoBridge:
         """Until the emulator has handled every frame the host has written."""
         if not self.emulator.wait_until_handled(self.frames.written, self.barrier_timeout_s):
             raise RuntimeError(
-                f"serial-emu bridge: the emulator on {self.emulator.port} handled "
+                f"servo bridge: the emulator on {self.emulator.port} handled "
                 f"{self.emulator.handled} of {self.frames.written} host frames within "
                 f"{self.barrier_timeout_s} s"
             )
@@ -143,26 +145,43 @@ class _BridgedResumable(SimResumable):
 def open_robot(spec: RobotSpec, options: Options) -> Robot:
     """A sim world whose arm is reached over Protocol 2.0 on a pty; devices come back unconfigured."""
     chain = options.dynamixel
-    world = SimWorld(spec, options)
-    emulator: DynamixelChainEmulator | None = None
-    try:
-        emulator = DynamixelChainEmulator(
+
+    def emulator(world: SimWorld) -> DynamixelChainEmulator:
+        return DynamixelChainEmulator(
             chain.ids,
             clock=lambda: world.time,
             faults=LineFaults(drop_p=chain.drop_p, corrupt_p=chain.corrupt_p, seed=chain.fault_seed),
             fast_sync_read=chain.fast_sync_read,
             encoder_offset_ticks=dict(zip(chain.ids, chain.encoder_offset_ticks)),
         )
+
+    return open_bridged_robot(spec, options, emulator, DynamixelArm, chain.arm_kwargs(), "serial-emu")
+
+
+def open_bridged_robot(
+    spec: RobotSpec,
+    options: Options,
+    make_emulator: Callable[[SimWorld], Any],
+    arm_class: type[ServoChainArm],
+    arm_kwargs: dict[str, Any],
+    backend_name: str,
+) -> Robot:
+    """A sim world whose arm is `arm_class` on the pty of the emulated chain `make_emulator`
+    builds for it, the servos bridged to the sim arm (shared by every emulated serial chain)."""
+    world = SimWorld(spec, options)
+    emulator: Any = None
+    try:
+        emulator = make_emulator(world)
         frames = _FrameCounter()
-        dynamixel = DynamixelArm(
+        servo_arm = arm_class(
             spec.arm,
             emulator.port,
             open_port=frames.open,
-            name=f"serial-emu-arm {emulator.port}",
+            name=f"{backend_name}-arm {emulator.port}",
             identity_port="emulated",
-            **chain.arm_kwargs(),
+            **arm_kwargs,
         )
-        bridge = ServoBridge(world, emulator, dynamixel.calibration, frames)
+        bridge = ServoBridge(world, emulator, servo_arm.calibration, frames)
         line = emulator.faults
 
         def line_goes_silent() -> None:  # [sim] fail_arm_at_tick: no servo answers any more
@@ -173,9 +192,9 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
         # work draws it afresh, or a reply lost there would be lost again on every resume.
         world.faults.on_fresh_noise.append(line.reseed)
         clock = BridgedClock(world, bridge)
-        dynamixel.clock = clock
+        servo_arm.clock = clock
         emulator.start()
-        arm = SafeArm(dynamixel, spec.safety)
+        arm = SafeArm(servo_arm, spec.safety)
 
         def close() -> None:
             emulator.close()
@@ -190,13 +209,10 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
             close=close,
             resumable=lambda w, d: _BridgedResumable(w, d, bridge),
             moved_by_hand=bridge.push_present,
-            extras={"emulator": emulator, "bridge": bridge, "dynamixel": dynamixel},
+            extras={"emulator": emulator, "bridge": bridge, servo_arm.family: servo_arm},
         )
     except Exception:
         if emulator is not None:
             emulator.close()
         world.close()
         raise
-
-
-

@@ -1,9 +1,10 @@
 """The `[sim]` section of pointing.toml: what only the simulated world needs to know.
 
 One model for the section, whichever simulated backend reads it: `[sim.dynamixel]` sets up
-the emulated servo chain of `serial-emu`, `[sim.cia402]` the emulated drives of `can-emu`,
-and each backend uses the sub-table that is its own. So `config --defaults` can print the
-whole section and a file with both sub-tables is valid for all three backends.
+the emulated servo chain of `serial-emu`, `[sim.feetech]` that of `feetech-emu`,
+`[sim.cia402]` the emulated drives of `can-emu`, and each backend uses the sub-table that is
+its own. So `config --defaults` can print the whole section and a file with every sub-table
+is valid for every simulated backend.
 """
 
 from __future__ import annotations
@@ -14,18 +15,25 @@ from pydantic import Field, field_validator
 
 from hal.config_schema import Strict, interval
 from hal.lab.can_options import DriveOptions
+from hal.lab.feetech_options import FeetechChainOptions
 from hal.lab.serial_options import ChainOptions
 
 
-class ChainEmulatorOptions(ChainOptions):
-    """`[sim.dynamixel]`: the emulated XM430 chain of `serial-emu`, and its line faults."""
+class EmulatedLineOptions(Strict):
+    """What every emulated serial chain (`[sim.dynamixel]`, `[sim.feetech]`) adds to its
+    chain's options: a pty's timing and the seeded line faults."""
 
     timeout_s: float = Field(
         0.05, gt=0.0, le=5.0, description="wait for a status packet, s; a pty answers in well under 1 ms (ours)"
     )
     drop_p: float = Field(0.0, ge=0.0, le=0.5, description="share of status replies the chain drops (ours)")
-    corrupt_p: float = Field(0.0, ge=0.0, le=0.5, description="share of replies with a broken CRC (ours)")
+    corrupt_p: float = Field(0.0, ge=0.0, le=0.5, description="share of replies with a broken checksum (ours)")
     fault_seed: int = Field(0, ge=0, lt=2**32, description="seed of the line faults (ours)")
+
+
+class ChainEmulatorOptions(EmulatedLineOptions, ChainOptions):
+    """`[sim.dynamixel]`: the emulated XM430 chain of `serial-emu`, and its line faults."""
+
     fast_sync_read: bool = Field(
         True, description="the servos' firmware has Fast Sync Read; false emulates older firmware, "
                           "which answers it with an instruction error, so the arm falls back to sync read (ours)"
@@ -43,6 +51,24 @@ class ChainEmulatorOptions(ChainOptions):
         # the zero offsets keep the joint's range inside 0..4095 on top of it.
         if any(not -1_040_000 <= t <= 1_040_000 for t in v):
             raise ValueError(f"encoder offsets must be ticks in -1040000..1040000, got {list(v)}")
+        return v
+
+
+class FeetechEmulatorOptions(EmulatedLineOptions, FeetechChainOptions):
+    """`[sim.feetech]`: the emulated STS3215 chain of `feetech-emu`, and its line faults."""
+
+    encoder_offset_ticks: tuple[int, int, int, int, int, int] = Field(
+        (0, 0, 0, 0, 0, 0),
+        description="per id, ticks each encoder reads beyond the joint's true position (a horn "
+                    "mounted off), until homing writes the servos' homing offset (ours)",
+    )
+
+    @field_validator("encoder_offset_ticks")
+    @classmethod
+    def _encoder_offsets(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        # Homing must be able to cancel it: the STS homing offset holds -2047..2047.
+        if any(not -2000 <= t <= 2000 for t in v):
+            raise ValueError(f"encoder offsets must be ticks in -2000..2000, got {list(v)}")
         return v
 
 
@@ -104,6 +130,7 @@ class Options(Strict):
     )
 
     dynamixel: ChainEmulatorOptions = ChainEmulatorOptions()
+    feetech: FeetechEmulatorOptions = FeetechEmulatorOptions()
     cia402: DriveEmulatorOptions = DriveEmulatorOptions()
 
     @field_validator("out_of_reach_m")

@@ -7,7 +7,7 @@ reads it. See `hal.lab.serial_robot` for the section as a lab writes it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 from pydantic import Field, field_validator
 
@@ -78,6 +78,8 @@ class ChainOptions(Strict):
 
 
 class Options(ChainOptions):
+    section: ClassVar[str] = "serial"  # where a lab writes it, for the messages
+
     # No default: /dev/ttyUSB0 is whichever adapter the kernel numbered first this boot, so a
     # default would open the wrong device as readily as the right one.
     port: str | None = Field(
@@ -105,4 +107,4 @@ class Options(ChainOptions):
         if self.port is not None:
             return {}
         return {"port": "not set, and there is no default (a /dev/ttyUSBn number changes across reboots); run "
-                        "`pointing devices` and set [serial] port to the adapter's /dev/serial/by-id/... path"}
+                        f"`pointing devices` and set [{self.section}] port to the adapter's /dev/serial/by-id/... path"}
