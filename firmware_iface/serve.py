@@ -1,6 +1,6 @@
 """`pointing emulate ...`: the firmware emulators as processes of their own.
 
-A lab can point its own tools (the ROBOTIS Wizard's SDK, a CANopen monitor) or a second
+A lab can point its own tools (the ROBOTIS or Feetech SDK, a CANopen monitor) or a second
 `pointing` process at them, exactly as at the real chain or bus.
 """
 
@@ -13,8 +13,13 @@ import signal
 import threading
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from firmware_iface.serial_bus.pty_server import PtyChainServer
 
 DYNAMIXEL_IDS = (0, 252)  # 253 is reserved and 254 is the broadcast id (Protocol 2.0)
+FEETECH_IDS = (0, 253)  # 254 is the broadcast id (the STS memory table)
 CANOPEN_NODES = (1, 127)  # the node ids CANopen allows
 
 
@@ -73,11 +78,23 @@ def _unlink_ours(target: str, link: Path | None) -> None:
 def serve_dynamixel(ids: Sequence[int], link: Path | None) -> int:
     from firmware_iface.dynamixel.emulator import DynamixelChainEmulator
 
-    emulator = DynamixelChainEmulator(ids=ids).start()
+    return _serve_chain(DynamixelChainEmulator(ids=ids), f"dynamixel chain {list(ids)}", link)
+
+
+def serve_feetech(ids: Sequence[int], link: Path | None) -> int:
+    """Emulated STS3215 servos `ids` on a pty (linked at `link`) until interrupted; a `link`
+    that exists raises FileExistsError naming it."""
+    from firmware_iface.feetech.emulator import FeetechChainEmulator
+
+    return _serve_chain(FeetechChainEmulator(ids=ids), f"feetech STS3215 chain {list(ids)}", link)
+
+
+def _serve_chain(emulator: PtyChainServer, what: str, link: Path | None) -> int:
+    emulator.start()
     try:
         _link(emulator.port, link)
         where = f" (linked at {link})" if link else ""
-        print(f"dynamixel chain {list(ids)} on {emulator.port}{where}; Ctrl-C stops", flush=True)
+        print(f"{what} on {emulator.port}{where}; Ctrl-C stops", flush=True)
         _wait_for_interrupt()
     finally:
         emulator.stop()

@@ -94,6 +94,9 @@ def _parser() -> argparse.ArgumentParser:
     dxl = kinds.add_parser("dynamixel", help="a chain of XM430 servos on a pseudo-terminal")
     dxl.add_argument("--ids", default="1,2,3,4,5,6", help="servo ids, e.g. 1,2,3,4,5,6 or 1-6")
     dxl.add_argument("--link", type=Path, help="also make PATH a symbolic link to the terminal")
+    sts = kinds.add_parser("feetech", help="a chain of Feetech STS3215 servos on a pseudo-terminal")
+    sts.add_argument("--ids", default="1-6", help="servo ids, e.g. 1,2,3,4,5,6 or 1-6")
+    sts.add_argument("--link", type=Path, help="also make PATH a symbolic link to the terminal")
     can_ = kinds.add_parser("cia402", help="CiA 402 drives on a python-can bus")
     can_.add_argument("--interface", required=True, help="python-can interface, e.g. socketcan")
     can_.add_argument("--channel", required=True, help="python-can channel, e.g. vcan0")
@@ -272,14 +275,16 @@ def _dispatch(args: argparse.Namespace) -> int:
 def _emulate(args: argparse.Namespace) -> int:
     from firmware_iface import serve
 
-    flag = "--ids" if args.firmware == "dynamixel" else "--nodes"
+    chains = {"dynamixel": (serve.DYNAMIXEL_IDS, serve.serve_dynamixel),
+              "feetech": (serve.FEETECH_IDS, serve.serve_feetech)}
+    flag = "--ids" if args.firmware in chains else "--nodes"
     try:
-        ids = (serve.parse_ids(args.ids) if args.firmware == "dynamixel"
+        ids = (serve.parse_ids(args.ids, chains[args.firmware][0]) if args.firmware in chains
                else serve.parse_ids(args.nodes, serve.CANOPEN_NODES))
     except ValueError as exc:
         raise ConfigError(flag, "", str(exc)) from None
-    if args.firmware == "dynamixel":
-        return serve.serve_dynamixel(ids, args.link)
+    if args.firmware in chains:
+        return chains[args.firmware][1](ids, args.link)
     return serve.serve_cia402(ids, args.interface, args.channel, eds=args.eds)
 
 

@@ -137,3 +137,26 @@ def test_a_stale_link_an_earlier_emulator_left_is_replaced(tmp_path):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
     assert not link.is_symlink()
+
+
+def test_the_feetech_emulator_runs_as_its_own_process_for_the_vendors_sdk(tmp_path, monkeypatch):
+    sdk = pytest.importorskip("scservo_sdk", reason="ftservo-python-sdk is not installed (pip install '.[test]')")
+    # A generous reply window: the SDK's 50 ms is sized for a servo, not for a loaded machine.
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 250)
+    link = tmp_path / "sts"
+    proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "emulate", "feetech", "--ids", "1-3",
+                             "--link", str(link)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        banner = proc.stdout.readline()  # printed once the link is made
+        assert "feetech STS3215 chain [1, 2, 3] on /dev/pts/" in banner, proc.stderr.read()
+        handler = sdk.PortHandler(str(link))
+        assert handler.openPort()
+        try:
+            servos = sdk.sms_sts(handler)
+            assert [servos.ping(i) for i in (1, 2, 3)] == [(777, sdk.COMM_SUCCESS, 0)] * 3
+        finally:
+            handler.closePort()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    assert not link.exists()

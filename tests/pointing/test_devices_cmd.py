@@ -10,6 +10,7 @@ import tomllib
 import pytest
 
 from firmware_iface.dynamixel import DynamixelChainEmulator
+from firmware_iface.feetech import FeetechChainEmulator
 from hal.arm import Arm
 from hal.config_schema import ConfigError
 from hal.lab import discovery
@@ -92,13 +93,13 @@ def test_a_latency_timer_of_1_ms_is_fine(capsys, monkeypatch, tmp_path):
 # --- probing an arm --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["serial-emu", "can-emu"])
+@pytest.mark.parametrize("name", ["serial-emu", "can-emu", "feetech-emu"])
 def test_probe_an_emulated_arm_with_torque_off(capsys, never_powered, name):
     code, out, err = _run(capsys, "--backend", name, "--json")
     assert code == 0, err
     report = json.loads(out)
     assert report["backend"] == name
-    assert report["identity"]["arm.ids" if name == "serial-emu" else "arm.node_ids"] == "1,2,3,4,5,6"
+    assert report["identity"]["arm.node_ids" if name == "can-emu" else "arm.ids"] == "1,2,3,4,5,6"
     assert set(report["joints_deg"]) == {"j1", "j2", "j3", "j4", "j5", "j6"}
     assert report["joints_deg"]["j1"] == pytest.approx(105.0, abs=0.5)  # the sim starts at rest
     assert isinstance(report["negotiated"], dict)
@@ -127,6 +128,22 @@ def test_probe_the_serial_backend_and_warn_about_its_port_latency(capsys, never_
     assert warning.startswith(f"{chain.port}: FTDI latency timer 16 ms")
 
 
+def test_probe_the_feetech_backend_on_an_emulated_sts3215_chain(capsys, never_powered, monkeypatch, tmp_path):
+    monkeypatch.setattr(discovery, "latency_timer_ms", lambda port, roots=None: None)
+    with FeetechChainEmulator() as chain:
+        config = tmp_path / "lab.toml"
+        config.write_text(f'[feetech]\nport = "{chain.port}"\n')
+        code, out, err = _run(capsys, "--backend", "feetech", "--config", str(config), "--json")
+        torque = [chain.servo(i).get("torque_enable") for i in range(1, 7)]
+        limits = [(chain.servo(i).get("min_angle_limit"), chain.servo(i).get("max_angle_limit")) for i in (1, 2)]
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["identity"]["arm"] == "feetech STS3215"
+    assert report["identity"]["arm.models"] == ",".join(["777"] * 6)
+    assert report["negotiated"] == {"read": "sync read (the protocol has no fast sync read)"}
+    assert torque == [0] * 6 and limits == [(1366, 2275), (1366, 2731)]  # the firmware limits, written
+
+
 def test_a_port_that_does_not_exist_is_one_line_naming_it(capsys, tmp_path):
     missing = "/dev/serial/by-id/usb-FTDI_nothing_here-if00-port0"
     config = tmp_path / "lab.toml"
@@ -151,14 +168,17 @@ def test_the_serial_backend_refuses_a_config_without_a_port(capsys):
 
 def test_the_defaults_have_no_port_and_say_why(tmp_path):
     text = render_defaults()
-    [line] = [line for line in text.splitlines() if "port =" in line and "dynamixel" not in line]
-    assert line.startswith("# port = ") and "pointing devices" in line and "by-id" in line
+    lines = [line for line in text.splitlines() if "port =" in line and "dynamixel" not in line]
+    assert len(lines) == 2  # [serial] and [feetech]
+    for line in lines:
+        assert line.startswith("# port = ") and "pointing devices" in line and "by-id" in line
     assert "ttyUSB0" not in text
-    assert "port" not in tomllib.loads(text)["serial"]
+    assert "port" not in tomllib.loads(text)["serial"] and "port" not in tomllib.loads(text)["feetech"]
     path = tmp_path / "pointing.toml"
     path.write_text(text)
-    for name in ("sim", "serial-emu", "can-emu", "can"):  # only the serial backend needs the port
+    for name in ("sim", "serial-emu", "can-emu", "can", "feetech-emu"):  # only the lab's chains need the port
         assert load(path, {"backend": name}).backend == name
-    with pytest.raises(ConfigError) as refused:  # refused where it is read, before anything is opened
-        load(path, {"backend": "serial"})
-    assert refused.value.source == str(path) and refused.value.key == "serial.port"
+    for name in ("serial", "feetech"):
+        with pytest.raises(ConfigError) as refused:  # refused where it is read, before anything is opened
+            load(path, {"backend": name})
+        assert refused.value.source == str(path) and refused.value.key == f"{name}.port"
