@@ -1,6 +1,7 @@
-"""The wizard's zero step on serial-emu and can-emu with encoders mounted off by random amounts:
-homed in the device where it has a place for the offset, else through the calibration file,
-and either way the arm then reads the angles the physics has."""
+"""The wizard's zero step on serial-emu, feetech-emu and can-emu with encoders mounted off by
+random amounts: homed in the device where it has a place for the offset, else through the
+calibration file, and either way the arm then reads the angles the physics has. On feetech-emu
+the whole wizard runs under --auto, the zero step among its steps."""
 
 from __future__ import annotations
 
@@ -26,11 +27,11 @@ def _offsets(seed: int, low: int, high: int) -> list[int]:
     return [rng.choice([-1, 1]) * rng.randint(low, high) for _ in range(2)] + [0, 0, 0, 0]
 
 
-def _calibrate_zero(tmp_path, backend: str, section: str) -> tuple:
+def _calibrate_zero(tmp_path, backend: str, section: str, steps: tuple[str, ...] = ("--steps", "zero")) -> tuple:
     config = tmp_path / "unhomed.toml"
     config.write_text(section)
     out = tmp_path / "calibration.toml"
-    done = pointing("calibrate", "--backend", backend, "--config", str(config), "--auto", "--steps", "zero",
+    done = pointing("calibrate", "--backend", backend, "--config", str(config), "--auto", *steps,
                     "--out", str(out))
     assert done.returncode == 0, done.stderr + done.stdout[-2000:]
     return load(config, {"backend": backend}), calfile.read(out), str(out)
@@ -55,6 +56,18 @@ def test_serial_emu_homes_into_the_servos_homing_offset(tmp_path):
     joints = calibration.zero.joints
     assert all(z.in_device and z.where.startswith("Homing Offset") for z in joints.values())
     assert [joints["j1"].offset, joints["j2"].offset] == [-offsets[0], -offsets[1]]
+
+
+def test_the_whole_wizard_on_feetech_emu_homes_into_the_servos_own_offset(tmp_path):
+    offsets = _offsets(4, 60, 400)
+    _, calibration, _ = _calibrate_zero(tmp_path, "feetech-emu", f"[sim.feetech]\nencoder_offset_ticks = {offsets}\n",
+                                        steps=())
+    joints = calibration.zero.joints
+    assert all(z.in_device and z.where == "homing offset (address 31)" for z in joints.values())
+    # The STS firmware subtracts its offset: an encoder n ticks high is cancelled by +n.
+    assert [joints["j1"].offset, joints["j2"].offset] == offsets[:2]
+    assert calibration.devices["backend"] == "feetech-emu" and calibration.devices["arm"] == "feetech STS3215"
+    assert calibration.workspace is not None and calibration.rest is not None
 
 
 @pytest.mark.parametrize("dictionary, in_device", [("ours", True), ("vendor_like", False)])
