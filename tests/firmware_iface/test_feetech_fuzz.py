@@ -41,3 +41,17 @@ def test_any_input_leaves_the_chain_answering(chunks):
         assert [(a.id, a.params) for a in answers] == [(s.id, b"\x09\x03") for s in chain.servos]
     finally:
         chain.close()
+
+
+def test_a_fault_of_the_emulator_is_counted_and_the_chain_serves_on(monkeypatch):
+    chain = FeetechChainEmulator(ids=[1, 2], clock=ManualClock())
+    try:
+        def broken(address: int, length: int) -> bytes:
+            raise IndexError("a bug in the emulator")
+
+        monkeypatch.setattr(chain.servo(1), "read", broken)
+        assert _replies(chain, protocol.read(1, 56, 2)) == []  # no reply: the host sees a timeout
+        assert chain.handler_faults == {"IndexError": 1} and isinstance(chain.last_handler_fault, IndexError)
+        assert [a.id for a in _replies(chain, protocol.ping(2))] == [2]
+    finally:
+        chain.close()
