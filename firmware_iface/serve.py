@@ -46,11 +46,14 @@ def parse_ids(text: str, allowed: tuple[int, int] = DYNAMIXEL_IDS) -> tuple[int,
     return tuple(ids)
 
 
-def _wait_for_interrupt() -> None:
+def _interrupt() -> threading.Event:
+    """An event Ctrl-C or SIGTERM sets. Installed before the banner is printed: a caller that
+    reads the banner and interrupts at once must find the handlers there, or the process dies
+    of a KeyboardInterrupt (exit 130) without cleaning up."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    stop.wait()
+    return stop
 
 
 def _link(target: str, link: Path | None) -> None:
@@ -94,8 +97,9 @@ def _serve_chain(emulator: PtyChainServer, what: str, link: Path | None) -> int:
     try:
         _link(emulator.port, link)
         where = f" (linked at {link})" if link else ""
+        stop = _interrupt()
         print(f"{what} on {emulator.port}{where}; Ctrl-C stops", flush=True)
-        _wait_for_interrupt()
+        stop.wait()
     finally:
         emulator.stop()
         _unlink_ours(emulator.port, link)
@@ -122,8 +126,9 @@ def serve_cia402(nodes: Sequence[int], interface: str, channel: str, eds: Path |
     emulator = Cia402Emulator(nodes, interface=interface, channel=channel, eds=eds).start()
     try:
         served = f", serving {eds}" if eds is not None else ""
+        stop = _interrupt()
         print(f"CiA 402 drives {list(nodes)} on {interface}:{channel}{served}; Ctrl-C stops", flush=True)
-        _wait_for_interrupt()
+        stop.wait()
     finally:
         emulator.stop()
     return 0

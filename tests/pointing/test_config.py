@@ -81,16 +81,18 @@ def test_defaults_print_every_key_commented_and_read_back_unchanged(tmp_path):
     path = tmp_path / "pointing.toml"
     path.write_text(text)
     loaded = as_dict(load(path))
-    assert {k: v for k, v in loaded.items() if k not in ("can", "serial")} == as_dict(load(None))
+    assert {k: v for k, v in loaded.items() if k not in ("can", "serial", "feetech")} == as_dict(load(None))
     assert loaded["can"] == as_dict(load(None, {"backend": "can"}))["can"]
-    with_port = tmp_path / "port.toml"
-    with_port.write_text('backend = "serial"\n[serial]\nport = "/dev/serial/by-id/usb-FTDI-if00"\n')
-    assert loaded["serial"] == {k: v for k, v in as_dict(load(with_port))["serial"].items() if k != "port"}
+    for chain in ("serial", "feetech"):  # the lab's serial chains: a port no default gives
+        with_port = tmp_path / "port.toml"
+        with_port.write_text(f'backend = "{chain}"\n[{chain}]\nport = "/dev/serial/by-id/usb-FTDI-if00"\n')
+        assert loaded[chain] == {k: v for k, v in as_dict(load(with_port))[chain].items() if k != "port"}
     assert config_hash(load(path)) == config_hash(load(None))  # the defaults, written out, change nothing
     parsed = tomllib.loads(text)
     assert set(parsed) >= {"backend", "seed", "arm", "safety", "camera", "vision", "rest", "pointing",
-                           "sim", "can", "serial"}
-    assert {"dynamixel", "cia402"} <= set(parsed["sim"]) and "camera" in parsed["can"] and "camera" in parsed["serial"]
+                           "sim", "can", "serial", "feetech"}
+    assert {"dynamixel", "feetech", "cia402"} <= set(parsed["sim"])
+    assert "camera" in parsed["can"] and "camera" in parsed["serial"] and "camera" in parsed["feetech"]
     for line in text.splitlines():
         if "=" in line and not line.startswith("#") and not line.startswith("j"):
             assert "  # " in line, f"uncommented key: {line}"

@@ -235,11 +235,13 @@ def test_a_flag_changes_only_its_own_key(config_file: Path, overlay: str) -> Non
 @pytest.mark.parametrize("name", sorted(BACKENDS))
 def test_backend_flag_changes_only_the_backend(config_file: Path, name: str) -> None:
     config = load(config_file)
-    if name == "serial" and "serial" not in as_dict(config):  # the one backend with a key no default gives
+    section = BACKENDS[name].section
+    unset = getattr(BACKENDS[name].options_model(), "unset_required", dict)()  # keys no default gives
+    if unset and section not in as_dict(config):
         for refused in (lambda: load(config_file, {"backend": name}), lambda: derive(config, {"backend": name}, "F")):
             with pytest.raises(ConfigError) as err:
                 refused()
-            assert err.value.key == "serial.port"
+            assert err.value.key == f"{section}.{next(iter(unset))}"
         return
     flagged, derived = load(config_file, {"backend": name}), derive(config, {"backend": name}, "--backend")
     for overlaid in (flagged, derived):
