@@ -35,6 +35,12 @@ class FeetechChainOptions(ChainOptions):
 class Options(FeetechChainOptions, SerialOptions):
     section: ClassVar[str] = "feetech"
 
+    port: str | None = Field(
+        None,
+        min_length=1,
+        description="required for the feetech backend, no default: any pyserial URL, best the adapter's "
+                    "stable /dev/serial/by-id/... path (`pointing devices` lists them) (ours)",
+    )
     baudrate: int = Field(
         1_000_000, description="line rate, baud: the servos' Baud Rate field (STS3215 factory setting 1000000)"
     )
