@@ -68,7 +68,7 @@ class Field:
         raw = int(value) if self.sign_bit is None else to_sign_magnitude(value, self.sign_bit)
         return raw.to_bytes(self.size, "little")
 
-    def decode(self, data: bytes) -> int:
+    def decode(self, data: bytes | bytearray) -> int:
         raw = int.from_bytes(data[: self.size], "little")
         return raw if self.sign_bit is None else from_sign_magnitude(raw, self.sign_bit)
 

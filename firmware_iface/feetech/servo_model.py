@@ -44,8 +44,9 @@ class EmulatedServo:
         self.position = float(spec.centre_tick)
         self.registered: tuple[int, bytes] | None = None  # a reg write waiting for its action
         table = spec.table
+        self._id_address = table["id"].address
         self.saved_eeprom = table.defaults()[: table.eeprom_end]  # what a power cycle keeps
-        self.saved_eeprom[table["id"].address] = device_id
+        self.saved_eeprom[self._id_address] = device_id
         self.memory = bytearray()
         self.power_cycle()
 
@@ -65,8 +66,8 @@ class EmulatedServo:
     # --- fields ----------------------------------------------------------------------------
 
     def get(self, name: str) -> int:
-        reg = self.spec.table[name]
-        return reg.decode(bytes(self.memory[reg.address : reg.end]))
+        reg = self.spec.table.fields[name]
+        return reg.decode(self.memory[reg.address : reg.address + reg.size])
 
     def _set(self, name: str, value: float) -> None:
         # What the servo computes saturates at what its field holds: the model must not raise.
@@ -77,7 +78,7 @@ class EmulatedServo:
 
     @property
     def id(self) -> int:
-        return self.get("id")
+        return self.memory[self._id_address]  # one byte, asked for every servo of every packet
 
     @property
     def hardware_error(self) -> int:
