@@ -218,7 +218,7 @@ def arm_cycle(robot: Robot) -> Timed:
 def acknowledged_cycle(robot: Robot) -> Timed:
     """Read + the client's blocking `command` per active joint, which returns only once the
     drive has acknowledged: the set-point wait activation and `move_to` use."""
-    cia402 = robot.extras["cia402"]
+    cia402 = robot.lab_arm
     client, names = cia402.client, cia402.spec.joint_names
     nodes = [client.nodes[client.joints[name].node_id] for name in names]
     targets = set_points(backend_arm(robot).read().positions)
@@ -257,7 +257,7 @@ def measure(label: str, backend: str, make: Callable[[Robot], Timed], cycles: in
         timed = make(robot)
         tallies = None
         if backend == "can-emu":
-            bridge = robot.extras["bridge"]
+            bridge = robot.bridge
             tallies = FrameTally(bridge.host_bus.bus), FrameTally(bridge.drive_bus.bus)
         for k in range(WARM_UP):
             timed.settle()

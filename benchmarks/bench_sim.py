@@ -129,7 +129,7 @@ def frame_costs(width: int, height: int, scenes: int, seed: int) -> FrameCosts:
     """Median ms per frame of each kind, over the same random scenes."""
     robot, spec = opened(width, height, seed)
     with robot:
-        world: SimWorld = robot.extras["world"]
+        world: SimWorld = robot.world
         one_piece = TiledRenderer(world.client, world.view, tile_px=(width, height))
         rng = np.random.default_rng(seed)
         low = np.array([lim.lower for lim in spec.arm.limits])
