@@ -8,8 +8,10 @@ also after stuffing (the order ROBOTIS' own SDK uses, so our frames and theirs a
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+
+from firmware_iface.serial_bus.stream import StreamDecoder
 
 from .errors import ChecksumError, PacketError, StatusError
 
@@ -268,7 +270,7 @@ def decode_status(packet: Packet) -> StatusPacket:
 # --- streaming decoder ----------------------------------------------------------------------
 
 
-class PacketDecoder:
+class PacketDecoder(StreamDecoder[Packet]):
     """Turns an arbitrary byte stream (noise, split frames, several frames per chunk) into packets.
 
     `feed()` bytes, then call `next_packet()` until it returns None (more bytes needed), or
@@ -277,23 +279,6 @@ class PacketDecoder:
     which is why the decoder cannot hang. Only the header is dropped from a bad frame, because a
     corrupted length could otherwise swallow the good frame behind it.
     """
-
-    def __init__(self) -> None:
-        self._buffer = bytearray()
-
-    def feed(self, data: bytes) -> None:
-        self._buffer += data
-
-    def clear(self) -> None:
-        self._buffer.clear()
-
-    @property
-    def pending(self) -> int:
-        return len(self._buffer)
-
-    def __iter__(self) -> Iterator[Packet]:
-        while (packet := self.next_packet()) is not None:
-            yield packet
 
     def next_packet(self) -> Packet | None:
         buf = self._buffer

@@ -9,10 +9,11 @@ Close to Dynamixel's Protocol 1.0; addresses and lengths are one byte each.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from firmware_iface.serial_bus.errors import ChecksumError, PacketError
+from firmware_iface.serial_bus.stream import StreamDecoder
 
 HEADER = b"\xff\xff"
 BROADCAST_ID = 0xFE
@@ -143,7 +144,7 @@ def decode_status(packet: Packet) -> StatusPacket:
     return StatusPacket(packet.id, packet.instruction, packet.params)
 
 
-class PacketDecoder:
+class PacketDecoder(StreamDecoder[Packet]):
     """Turns an arbitrary byte stream (noise, split frames, several frames per chunk) into packets.
 
     As Dynamixel's decoder: `feed()` bytes, then call `next_packet()` until it returns None; a
@@ -151,23 +152,6 @@ class PacketDecoder:
     (only its header, since a corrupted length could swallow the good frame behind it), so every
     call returns or consumes bytes and the decoder cannot hang.
     """
-
-    def __init__(self) -> None:
-        self._buffer = bytearray()
-
-    def feed(self, data: bytes) -> None:
-        self._buffer += data
-
-    def clear(self) -> None:
-        self._buffer.clear()
-
-    @property
-    def pending(self) -> int:
-        return len(self._buffer)
-
-    def __iter__(self) -> Iterator[Packet]:
-        while (packet := self.next_packet()) is not None:
-            yield packet
 
     def next_packet(self) -> Packet | None:
         buf = self._buffer
