@@ -38,6 +38,7 @@ nav:
   - Your arm:
       - Step by step: your-arm.md
       - The calibration wizard: calibration.md
+      - Feetech STS servos: feetech.md
   - Using it:
       - Reading the results: results.md
       - Glossary: glossary.md
