@@ -2,8 +2,9 @@
 
     DynamixelArm --pyserial--> pty --> DynamixelChainEmulator --ServoBridge--> SimWorld arm
 
-A SimWorld is built as the `sim` backend builds it, and a chain of emulated XM430 servos is
-served on a pseudo-terminal. The servos ARE the sim arm: on every step of simulated time
+A SimWorld is built as the `sim` backend builds it, and a chain of emulated X-series servos
+(`[sim.dynamixel] models`, one model per id; XM430-W350 by default) is served on a
+pseudo-terminal. The servos ARE the sim arm: on every step of simulated time
 (`BridgedClock.sleep`) the bridge sends the emulator's goal positions of the two active
 servos to the arm's motors, steps the physics, and writes the measured joints (active and
 held) back as the servos' present positions. The arm talks to the pty with the same
@@ -30,6 +31,7 @@ import numpy as np
 import serial
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults
+from firmware_iface.dynamixel.models import MODEL_NAMES
 from hal.lab.dynamixel_arm import DynamixelArm, JointCalibration
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm
@@ -148,6 +150,7 @@ def open_robot(spec: RobotSpec, options: Options) -> Robot:
     try:
         emulator = DynamixelChainEmulator(
             chain.ids,
+            models=[MODEL_NAMES[name] for name in chain.models],
             clock=lambda: world.time,
             faults=LineFaults(drop_p=chain.drop_p, corrupt_p=chain.corrupt_p, seed=chain.fault_seed),
             fast_sync_read=chain.fast_sync_read,

@@ -18,7 +18,14 @@ from hal.lab.serial_options import ChainOptions
 
 
 class ChainEmulatorOptions(ChainOptions):
-    """`[sim.dynamixel]`: the emulated XM430 chain of `serial-emu`, and its line faults."""
+    """`[sim.dynamixel]`: the emulated X-series chain of `serial-emu`, and its line faults."""
+
+    models: tuple[str, str, str, str, str, str] = Field(
+        ("XM430-W350",) * 6,
+        description="the model of each emulated servo, per id, as the e-manual names it (XM430-W350, "
+                    "XM430-W210, XH430-W350, XH430-W210, XM540-W270, XM540-W150, XL430-W250, XC430-W150, "
+                    "XL330-M288); the arm reads each at ping, nothing else changes (ours)",
+    )
 
     timeout_s: float = Field(
         0.05, gt=0.0, le=5.0, description="wait for a status packet, s; a pty answers in well under 1 ms (ours)"
@@ -35,6 +42,16 @@ class ChainEmulatorOptions(ChainOptions):
         description="per id, ticks each encoder reads beyond the joint's true position (a horn "
                     "mounted off), until homing writes the servos' Homing Offset (ours)",
     )
+
+    @field_validator("models")
+    @classmethod
+    def _models(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        from firmware_iface.dynamixel.models import by_name  # only when a chain names its models
+
+        try:
+            return tuple(by_name(name).name for name in v)
+        except KeyError as exc:
+            raise ValueError(exc.args[0]) from None
 
     @field_validator("encoder_offset_ticks")
     @classmethod

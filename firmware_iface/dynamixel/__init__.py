@@ -1,7 +1,7 @@
 """Dynamixel Protocol 2.0: packets, the X-series control table, a serial client and an emulator."""
 
 from .client import ClientStats, DynamixelClient, PingResult
-from .control_table import MODELS, X_SERIES_TABLE, XM430_W350, ModelSpec, radians_to_ticks, ticks_to_radians
+from .control_table import X_SERIES_TABLE
 from .emulator import DynamixelChainEmulator, ManualClock
 from .errors import (
     ChecksumError,
@@ -14,6 +14,7 @@ from .errors import (
     TransientError,
 )
 from .faults import LineFaults
+from .models import MODELS, XM430_W350, ModelSpec, radians_to_ticks, ticks_to_radians
 
 __all__ = [
     "MODELS",

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import serial
 
 from . import protocol
-from .control_table import OPERATING_MODES, XM430_W350, ModelSpec, hardware_error_names
+from .control_table import OPERATING_MODES, Register, hardware_error_names
 from .errors import (
     ChecksumError,
     DynamixelError,
@@ -29,6 +29,7 @@ from .errors import (
     StatusError,
     TransientError,
 )
+from .models import XM430_W350, ModelSpec
 from .protocol import Packet, PacketDecoder, StatusPacket
 
 
@@ -81,6 +82,9 @@ class _Pending:
 class DynamixelClient:
     """Talks Protocol 2.0 to a chain of servos on one serial port.
 
+    Registers are named by each servo's own control table: `spec` until `use_model` says
+    which model a servo is (its ping's model number names it), so a chain may mix models.
+
     `timeout_s` and `retries` are class attributes so tests (and slow bridges) can change
     them for every client at once; instances may override them in the constructor. Every
     request also takes `retries=` for that one call (a stop that must not wait out a dead
@@ -107,6 +111,7 @@ class DynamixelClient:
             self.retries = retries
         self.url = url
         self.spec = spec
+        self.models: dict[int, ModelSpec] = {}  # by servo id, once known; `spec` for the others
         self.stats = ClientStats()
         self._decoder = PacketDecoder()
         self._port = open_port(url, baudrate=baudrate or self.baudrate, timeout=self.timeout_s)
@@ -184,15 +189,42 @@ class DynamixelClient:
 
     # --- registers by name -------------------------------------------------------------------
 
+    def use_model(self, device_id: int, spec: ModelSpec) -> None:
+        """Name servo `device_id`'s registers by `spec`'s table from now on."""
+        self.models[device_id] = spec
+
+    def spec_for(self, device_id: int) -> ModelSpec:
+        return self.models.get(device_id, self.spec)
+
+    def register(self, device_id: int, name: str) -> Register:
+        """Item `name` of servo `device_id`'s table. Raises DynamixelError when its model has
+        no such item (an XL430-W250 has no current_limit)."""
+        spec = self.spec_for(device_id)
+        try:
+            return spec.table[name]
+        except KeyError:
+            raise DynamixelError(f"servo id {device_id} ({spec.name}) has no item {name} in its control table") \
+                from None
+
+    def _common_register(self, name: str, ids: Iterable[int]) -> Register:
+        """The item one sync instruction reads or writes on every servo of `ids`: at the same
+        address and size on each, or the instruction cannot serve them all (DynamixelError)."""
+        regs = {i: self.register(i, name) for i in ids}
+        places = {(r.address, r.size) for r in regs.values()}
+        if len(places) > 1:
+            where = ", ".join(f"id {i}: {r.address}/{r.size}" for i, r in regs.items())
+            raise DynamixelError(f"{name} is not at one address and size on every servo ({where})")
+        return next(iter(regs.values())) if regs else self.spec.table[name]
+
     def read_register(self, device_id: int, name: str, *, retries: int | None = None) -> int:
-        reg = self.spec.table[name]
+        reg = self.register(device_id, name)
         try:
             return reg.decode(self.read(device_id, reg.address, reg.size, retries=retries))
         except StatusError as error:
             raise error.during(f"read {name} (address {reg.address})") from None
 
     def write_register(self, device_id: int, name: str, value: int, *, retries: int | None = None) -> None:
-        reg = self.spec.table[name]
+        reg = self.register(device_id, name)
         try:
             self.write(device_id, reg.address, reg.encode(value), retries=retries)
         except StatusError as error:
@@ -203,13 +235,14 @@ class DynamixelClient:
     def sync_read_register(self, name: str, ids: Iterable[int], *, fast: bool = False,
                            retries: int | None = None) -> dict[int, int]:
         """One register of every servo in `ids`, by Fast Sync Read when `fast`."""
-        reg = self.spec.table[name]
+        ids = list(ids)
+        reg = self._common_register(name, ids)
         read = self.fast_sync_read if fast else self.sync_read
         raw = read(ids, reg.address, reg.size, retries=retries)
         return {device_id: reg.decode(data) for device_id, data in raw.items()}
 
     def sync_write_register(self, name: str, values: Mapping[int, int]) -> None:
-        reg = self.spec.table[name]
+        reg = self._common_register(name, values)
         self.sync_write(reg.address, reg.size, {i: reg.encode(v) for i, v in values.items()})
 
     # --- helpers -----------------------------------------------------------------------------
@@ -227,8 +260,9 @@ class DynamixelClient:
         This is the second safety layer: whatever the host sends, the servo itself will not
         move outside [min_ticks, max_ticks]. EEPROM, so torque must be off.
         """
-        if not 0 <= min_ticks <= max_ticks < self.spec.ticks_per_rev:
-            raise ValueError(f"position limits [{min_ticks}, {max_ticks}] outside 0..{self.spec.ticks_per_rev - 1}")
+        ticks_per_rev = self.spec_for(device_id).ticks_per_rev
+        if not 0 <= min_ticks <= max_ticks < ticks_per_rev:
+            raise ValueError(f"position limits [{min_ticks}, {max_ticks}] outside 0..{ticks_per_rev - 1}")
         self.write_register(device_id, "min_position_limit", min_ticks)
         self.write_register(device_id, "max_position_limit", max_ticks)
         got = (self.read_register(device_id, "min_position_limit"), self.read_register(device_id, "max_position_limit"))
@@ -237,7 +271,7 @@ class DynamixelClient:
 
     def read_hardware_error(self, device_id: int) -> tuple[int, tuple[str, ...]]:
         """Hardware Error Status as (bits, names), readable while the alert is raised."""
-        reg = self.spec.table["hardware_error_status"]
+        reg = self.register(device_id, "hardware_error_status")
         bits = reg.decode(self.read(device_id, reg.address, reg.size, allow_alert=True))
         return bits, hardware_error_names(bits)
 

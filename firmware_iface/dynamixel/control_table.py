@@ -1,13 +1,13 @@
-"""The X-series control table and per-model unit conversions, kept as data.
+"""The X-series control table as data: items, their access, area and the e-manual's ranges.
 
 The same tables serve the client (to know addresses, sizes and signedness) and the emulator
 (to lay out each servo's memory and its factory defaults), in the way canopen's CiA 402
-profile tables serve both sides.
+profile tables serve both sides. `X_SERIES_TABLE` is the XM430-W350's; the other models'
+tables are variants of it (`ControlTable.variant`), kept in `models`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
@@ -128,6 +128,39 @@ class ControlTable:
             memory[reg.address : reg.end] = reg.encode(reg.default)
         return memory
 
+    def variant(
+        self,
+        *,
+        drop: tuple[str, ...] = (),
+        add: tuple[Register, ...] = (),
+        defaults: Mapping[str, int] | None = None,
+        rules: Mapping[str, Rule] | None = None,
+    ) -> ControlTable:
+        """Another model's table: these items dropped, these added, these factory defaults
+        and these rules instead. Raises ValueError for a name the table does not have or an
+        added item that overlaps another."""
+        registers = dict(self.registers)
+        unknown = [n for n in (*drop, *(defaults or {}), *(rules or {})) if n not in registers
+                   and n not in {r.name for r in add}]
+        if unknown:
+            raise ValueError(f"no item {', '.join(unknown)} in the table")
+        for name in drop:
+            del registers[name]
+        for reg in add:
+            clash = [r.name for r in registers.values() if r.address < reg.end and reg.address < r.end]
+            if clash:
+                raise ValueError(f"{reg.name} at {reg.address} overlaps {', '.join(clash)}")
+            registers[reg.name] = reg
+        for name, value in (defaults or {}).items():
+            registers[name] = replace(registers[name], default=value)
+        for name, rule in (rules or {}).items():
+            registers[name] = replace(registers[name], rule=rule)
+        ordered = sorted(registers.values(), key=lambda r: r.address)
+        return ControlTable(MappingProxyType({r.name: r for r in ordered}))
+
+    def has(self, name: str) -> bool:
+        return name in self.registers
+
 
 def _table(rows: list[tuple], rules: Mapping[str, Rule]) -> ControlTable:
     registers = {row[0]: replace(Register(*row), rule=rules.get(row[0])) for row in rows}
@@ -172,7 +205,8 @@ X_SERIES_RULES: Mapping[str, Rule] = MappingProxyType({
     "goal_position": Rule(-1_048_575, 1_048_575),
 })
 
-# XM430-W350 (and XM430-W210, same layout): (name, address, size, access, area, default, signed)
+# XM430-W350, from its e-manual page (ROBOTIS-GIT/emanual, docs/en/dxl/x/xm430-w350.md):
+# (name, address, size, access, area, default, signed). The other models' tables are variants.
 X_SERIES_TABLE = _table([
     ("model_number", 0, 2, "R", "EEPROM", 1020),
     ("model_information", 2, 4, "R", "EEPROM", 0),
@@ -248,44 +282,3 @@ BAUD_RATES: Mapping[int, int] = MappingProxyType({
 
 def hardware_error_names(bits: int) -> tuple[str, ...]:
     return tuple(name for bit, name in HARDWARE_ERROR_BITS.items() if bits & (1 << bit))
-
-
-@dataclass(frozen=True)
-class ModelSpec:
-    """What differs between models: the table, and how ticks and units map to SI."""
-
-    name: str
-    model_number: int
-    table: ControlTable
-    ticks_per_rev: int = 4096
-    centre_tick: int = 2048
-    velocity_unit_rpm: float = 0.229  # one unit of profile/present velocity
-    current_unit_ma: float = 2.69
-
-
-MODELS: Mapping[int, ModelSpec] = MappingProxyType({
-    1020: ModelSpec("XM430-W350", 1020, X_SERIES_TABLE),
-    1030: ModelSpec("XM430-W210", 1030, X_SERIES_TABLE),
-})
-XM430_W350 = MODELS[1020]
-
-
-def model(model_number: int) -> ModelSpec:
-    try:
-        return MODELS[model_number]
-    except KeyError:
-        known = ", ".join(f"{m.model_number} ({m.name})" for m in MODELS.values())
-        raise KeyError(f"unknown Dynamixel model number {model_number}; known: {known}") from None
-
-
-def ticks_to_radians(ticks: int, spec: ModelSpec = XM430_W350) -> float:
-    """Position ticks -> radians, 0 rad at the centre tick (2048 on the X series)."""
-    return (ticks - spec.centre_tick) * 2.0 * math.pi / spec.ticks_per_rev
-
-
-def radians_to_ticks(radians: float, spec: ModelSpec = XM430_W350) -> int:
-    return round(radians * spec.ticks_per_rev / (2.0 * math.pi)) + spec.centre_tick
-
-
-def velocity_units_to_ticks_per_s(units: int, spec: ModelSpec = XM430_W350) -> float:
-    return units * spec.velocity_unit_rpm / 60.0 * spec.ticks_per_rev

@@ -1,4 +1,4 @@
-"""A chain of emulated XM430-W350 servos behind a pseudo-terminal.
+"""A chain of emulated X-series servos (any mix of the models `models` knows) behind a pseudo-terminal.
 
     emu = DynamixelChainEmulator(ids=range(1, 7))
     emu.start()                      # serving thread; or emu.serve_forever() in the foreground
@@ -14,12 +14,12 @@ import threading
 import time
 import tty
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 
 from .chain import REPLY_LEVELS, ServoChain
-from .control_table import XM430_W350, ModelSpec
 from .errors import RESULT_FAIL, ChecksumError, DynamixelError
 from .faults import LineFaults
+from .models import XM430_W350, ModelSpec
 from .protocol import BROADCAST_ID, Packet, PacketDecoder
 from .records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
 from .servo_model import HW_OVERLOAD_BIT, EmulatedServo
@@ -41,9 +41,9 @@ class ManualClock:
 
 
 class DynamixelChainEmulator:
-    """Stateful emulator of a daisy chain of Dynamixel XM430-W350 servos on a pseudo-terminal.
+    """Stateful emulator of a daisy chain of Dynamixel X-series servos on a pseudo-terminal.
 
-    Each servo has the X-series control table as a byte array and follows the ROBOTIS
+    Each servo has its model's control table (`models.MODELS`) as a byte array and follows the ROBOTIS
     e-manual (Protocol 2.0, byte stuffing and CRC): every instruction of `chain.py`, each
     item's access and range checked and refused with the manual's status error (range, length,
     limit, access: EEPROM is locked while torque is on), a goal position outside the min/max
@@ -55,7 +55,8 @@ class DynamixelChainEmulator:
 
     Knobs:
       ids                  servo ids on the chain (default 1..6)
-      spec                 model (default XM430-W350, model number 1020)
+      spec                 model of every servo (default XM430-W350, model number 1020)
+      models               one model per id instead (a mixed chain), in the order of `ids`
       clock                seconds; `time.monotonic` or a `ManualClock` for tests
       faults               `LineFaults`: seeded drop / corrupt-CRC / delay of replies
       clamp_goals          clamp an out-of-limit goal position instead of refusing it (off:
@@ -91,6 +92,7 @@ class DynamixelChainEmulator:
         ids: Iterable[int] = range(1, 7),
         *,
         spec: ModelSpec = XM430_W350,
+        models: Sequence[ModelSpec] | None = None,
         clock: Callable[[], float] = time.monotonic,
         faults: LineFaults | None = None,
         clamp_goals: bool = False,
@@ -103,10 +105,14 @@ class DynamixelChainEmulator:
         self.goal_log: BoundedLog[GoalRecord] = BoundedLog(log_limit)
         self.refusals: BoundedLog[Refusal] = BoundedLog(log_limit)
         offsets = dict(encoder_offset_ticks or {})
+        ids = list(ids)
+        specs = [spec] * len(ids) if models is None else list(models)
+        if len(specs) != len(ids):
+            raise ValueError(f"one model per servo id: {len(ids)} ids, {len(specs)} models")
         self.servos = [
-            EmulatedServo(i, spec, clock, self.goal_log, self.refusals, clamp_goals=clamp_goals,
+            EmulatedServo(i, model, clock, self.goal_log, self.refusals, clamp_goals=clamp_goals,
                           encoder_offset_ticks=offsets.get(i, 0))
-            for i in ids
+            for i, model in zip(ids, specs)
         ]
         self.chain = ServoChain(self.servos, fast_reads=fast_sync_read)
         self.lock = threading.RLock()

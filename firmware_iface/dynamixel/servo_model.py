@@ -14,8 +14,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
-from .control_table import OPERATING_MODES, ModelSpec, Register, velocity_units_to_ticks_per_s
+from .control_table import OPERATING_MODES, Register
 from .errors import ACCESS, DATA_LENGTH, DATA_LIMIT, DATA_RANGE, OK, RESULT_FAIL
+from .models import ModelSpec, velocity_units_to_ticks_per_s
 from .records import BoundedLog, GoalRecord, Refusal
 
 HW_OVERLOAD_BIT = 5

@@ -21,6 +21,13 @@ dropped its torque). Retried errors are counted in `stats`. Calls that must not 
 dead line (a stop, torque off on the way down, naming a silent servo) ask the client for no
 retries on that one call; the client's own setting is never changed.
 
+Models: the model number each servo answers a ping with picks its control table
+(`firmware_iface.dynamixel.models`), so a chain may mix any X-series models this build knows
+and no config names them; a model it does not know is refused at configuration, naming the
+servo, its model number and the models known. Every conversion follows the servo's own table:
+ticks a turn, the homing offset's range, and the optional velocity, current and PWM limits
+written at configuration in that model's units (0.229 rev/min, 2.69 mA or 1 mA, 0.113 %).
+
 Homing (`home`, hal.homing's contract): with torque off and the arm held at the reference
 pose, each moving joint's Homing Offset register (EEPROM) is written so that Present Position
 reads the tick the configured zero offset and direction give the reference angle.
@@ -31,14 +38,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import serial
 
 from firmware_iface.dynamixel import (
-    XM430_W350,
     ChecksumError,
     ClientStats,
     DynamixelClient,
@@ -51,11 +57,13 @@ from firmware_iface.dynamixel import (
     TransientError,
 )
 from firmware_iface.dynamixel.control_table import hardware_error_names
+from firmware_iface.dynamixel.models import MODELS, XM430_W350, known_models
 from hal.arm import Arm
 from hal.clock import Clock
 from hal.config_schema import ConfigError
 from hal.errors import DeviceFault, HeldJointError, LifecycleError, UnsafeCommandError
 from hal.homing import JointHoming
+from hal.lab.serial_options import ServoLimits
 from hal.lifecycle import LifecycleState
 from hal.spec import ArmSpec
 
@@ -119,7 +127,7 @@ class DynamixelArm(Arm):
         following_error_deg: float = 5.0,
         stall_timeout_s: float = 0.5,
         held_margin_deg: float = 2.0,
-        model: ModelSpec = XM430_W350,
+        servo_limits: ServoLimits | None = None,
         clock: Clock | None = None,
         name: str | None = None,
         open_port: Callable[..., Any] = serial.serial_for_url,
@@ -128,12 +136,13 @@ class DynamixelArm(Arm):
         super().__init__(spec, clock, name or f"dynamixel-arm {url}")
         self.url = url
         self.identity_port = identity_port or url  # an emulator's pty changes every run
-        self.model = model
+        self.servo_limits = servo_limits or ServoLimits()
+        self.models: dict[int, ModelSpec] = {}  # by servo id, from its ping at configuration
         self.held_names = tuple(spec.held)
         self.all_names = tuple(spec.joint_names) + self.held_names
         n = len(self.all_names)
         ids = tuple(int(i) for i in ids)
-        offsets = tuple(zero_offset_ticks) if zero_offset_ticks is not None else (model.centre_tick,) * n
+        offsets = tuple(zero_offset_ticks) if zero_offset_ticks is not None else (XM430_W350.centre_tick,) * n
         dirs = tuple(directions) if directions is not None else (1,) * n
         for what, values in (("ids", ids), ("zero_offset_ticks", offsets), ("directions", dirs)):
             if len(values) != n:
@@ -143,7 +152,7 @@ class DynamixelArm(Arm):
         if len(set(ids)) != n:
             raise ConfigError("serial", "ids", f"servo ids must be distinct, got {list(ids)}")
         self.calibration = tuple(
-            JointCalibration(i, int(o), int(d), model.ticks_per_rev) for i, o, d in zip(ids, offsets, dirs)
+            JointCalibration(i, int(o), int(d), XM430_W350.ticks_per_rev) for i, o, d in zip(ids, offsets, dirs)
         )
         self.ids = ids
         self.active_ids = ids[: len(spec.joint_names)]
@@ -152,7 +161,7 @@ class DynamixelArm(Arm):
         self._timeout_s = timeout_s
         self._retries = retries
         self._open_port = open_port
-        self.following_error_ticks = math.radians(following_error_deg) * self.calibration[0].ticks_per_rad
+        self.following_error = math.radians(following_error_deg)
         self.stall_timeout_s = stall_timeout_s
         self.held_margin = math.radians(held_margin_deg)
         self.client: DynamixelClient | None = None
@@ -166,6 +175,7 @@ class DynamixelArm(Arm):
         self._fault: DeviceFault | None = None
         self._fast_read = False
         self._read_choice: str | None = None  # what configure chose to read with, and why
+        self._limits_applied: dict[int, str] = {}  # per servo: the limits written, or why not
 
     # --- what tests and logs look at ----------------------------------------------------------
 
@@ -207,8 +217,10 @@ class DynamixelArm(Arm):
                 finally:
                     client.close()
         pinged = [self._pinged[i] for i in self.ids]
+        names = [MODELS[p.model_number].name if p.model_number in MODELS else f"model {p.model_number}"
+                 for p in pinged]
         return {
-            "arm": f"dynamixel {self.model.name}",
+            "arm": "dynamixel " + (names[0] if len(set(names)) == 1 else ",".join(names)),
             "arm.port": self.identity_port,
             "arm.baudrate": str(self._baudrate),
             "arm.ids": ",".join(str(i) for i in self.ids),
@@ -220,8 +232,12 @@ class DynamixelArm(Arm):
         """How the present positions are read, as configure chose from what the firmware has:
         {"read": "fast sync read (0x8A)"}, or {"read": "sync read (fast sync read refused:
         ...)"}; empty before the first configuration. Kept out of `identity()`: the same
-        servos are the same devices whichever read they are polled with."""
-        return {} if self._read_choice is None else {"read": self._read_choice}
+        servos are the same devices whichever read they are polled with. With limits set in
+        `servo_limits`, "limits id N" says what each servo was given, in its own units, or why
+        not."""
+        if self._read_choice is None:
+            return {}
+        return {"read": self._read_choice, **{f"limits id {i}": v for i, v in self._limits_applied.items()}}
 
     def _negotiate_read(self, client: DynamixelClient) -> None:
         """Probe Fast Sync Read once; fall back to Sync Read when the firmware refuses it."""
@@ -249,7 +265,6 @@ class DynamixelArm(Arm):
                 baudrate=self._baudrate,
                 timeout_s=self._timeout_s,
                 retries=self._retries,
-                spec=self.model,
                 open_port=self._open_port,
             )
         except (serial.SerialException, OSError, ValueError) as exc:
@@ -269,13 +284,10 @@ class DynamixelArm(Arm):
                 with self._faults(cal.id, "ping"):
                     found = self.client.ping(cal.id)
                 self._pinged[cal.id] = found
-                if found.model_number != self.model.model_number:
-                    raise DeviceFault(
-                        self.device_name,
-                        f"servo id {cal.id} is model {found.model_number}, expected "
-                        f"{self.model.name} (model {self.model.model_number})",
-                    )
+                self._use_model(cal.id, found.model_number)
                 self._check_hardware_error(cal.id)
+            self.calibration = tuple(replace(cal, ticks_per_rev=self.models[cal.id].ticks_per_rev)
+                                     for cal in self.calibration)
             for cal, (low, high) in zip(self.calibration, self._limits_rad()):
                 min_ticks, max_ticks = self._limit_ticks(cal, low, high)
                 with self._faults(cal.id, "configuration (torque off, position mode, limits)"):
@@ -283,11 +295,57 @@ class DynamixelArm(Arm):
                     self.client.set_position_mode(cal.id)
                     self.client.write_position_limits(cal.id, min_ticks, max_ticks)
                 self.limit_ticks[cal.id] = (min_ticks, max_ticks)
+                self._write_servo_limits(cal.id)
             self._negotiate_read(self.client)
             self._read_positions()
         except Exception:
             self._close_client()
             raise
+
+    def _use_model(self, device_id: int, model_number: int) -> None:
+        """The servo's table from the model number its ping gave; an unknown one is refused."""
+        spec = MODELS.get(model_number)
+        if spec is None:
+            raise DeviceFault(
+                self.device_name,
+                f"servo id {device_id} on {self.url} is model {model_number}, which this build does not know; "
+                f"known: {known_models()}",
+            )
+        self.models[device_id] = spec
+        self._require_client().use_model(device_id, spec)
+
+    def _write_servo_limits(self, device_id: int) -> None:
+        """`servo_limits` in this servo's units: refused (DeviceFault) where the value lies
+        outside the range its model's e-manual gives; a current limit on a model without
+        current control is left off and said so in `negotiated()`."""
+        limits, spec, client = self.servo_limits, self.models[device_id], self._require_client()
+        wanted: list[tuple[str, int, str]] = []  # (item, units, the value as asked)
+        applied: list[str] = []
+        left_off: list[str] = []
+        if limits.velocity_limit_deg_s is not None:
+            units = spec.velocity_units(math.radians(limits.velocity_limit_deg_s))
+            wanted.append(("velocity_limit", units, f"{limits.velocity_limit_deg_s:g} deg/s"))
+        if limits.current_limit_a is not None:
+            if spec.has_current:
+                wanted.append(("current_limit", spec.current_units(limits.current_limit_a),
+                               f"{limits.current_limit_a:g} A"))
+            else:
+                left_off.append(f"current limit left off: the {spec.name} has no current control")
+        if limits.pwm_limit_percent is not None:
+            wanted.append(("pwm_limit", spec.pwm_units(limits.pwm_limit_percent), f"{limits.pwm_limit_percent:g} %"))
+        for item, units, asked in wanted:
+            low, high = spec.allowed(item)
+            if not low <= units <= high:
+                raise DeviceFault(
+                    self.device_name,
+                    f"servo id {device_id} ({spec.name}) on {self.url}: {item} {asked} is {units} units, "
+                    f"outside the {low}..{high} its e-manual allows",
+                )
+            with self._faults(device_id, f"configuration (write {item} {units})"):
+                client.write_register(device_id, item, units)
+            applied.append(f"{item} {units} ({asked})")
+        if applied or left_off:
+            self._limits_applied[device_id] = f"{spec.name}: " + "; ".join(applied + left_off)
 
     def _on_activate(self) -> None:
         for device_id in self.ids:
@@ -336,9 +394,9 @@ class DynamixelArm(Arm):
         if missing:
             raise ValueError(f"{self.device_name}: homing needs a reference angle for every moving joint "
                              f"({', '.join(self.spec.joint_names)}); missing {', '.join(missing)}")
-        offset_rule = self.model.table["homing_offset"].rule
         records = []
         for cal, name in zip(self.calibration, self.spec.joint_names):
+            offset_rule = self.models[cal.id].table["homing_offset"].rule
             target = round(cal.to_ticks(float(reference_rad[name])))
             with self._faults(cal.id, "homing (read present position and homing offset)", stop=False):
                 before = client.read_register(cal.id, "present_position")
@@ -428,12 +486,12 @@ class DynamixelArm(Arm):
         a, b = sorted((cal.to_ticks(low), cal.to_ticks(high)))
         # Inward rounding: the servo's own limits never lie outside the calibrated ones.
         min_ticks, max_ticks = math.ceil(a - 1e-9), math.floor(b + 1e-9)
-        if min_ticks < 0 or max_ticks >= self.model.ticks_per_rev:
+        if min_ticks < 0 or max_ticks >= cal.ticks_per_rev:
             raise ConfigError(
                 "serial",
                 "zero_offset_ticks",
                 f"servo id {cal.id}: limits [{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg map to "
-                f"ticks [{min_ticks}, {max_ticks}], outside 0..{self.model.ticks_per_rev - 1}; "
+                f"ticks [{min_ticks}, {max_ticks}], outside 0..{cal.ticks_per_rev - 1}; "
                 "choose a zero offset that keeps the joint's range on one turn",
             )
         return min_ticks, max_ticks
@@ -511,14 +569,14 @@ class DynamixelArm(Arm):
             if device_id not in self._goal:
                 continue
             present, goal = self._present[device_id], self._goal[device_id]
-            if abs(goal - present) <= self.following_error_ticks:
+            cal = self.calibration[self.ids.index(device_id)]
+            if abs(goal - present) <= self.following_error * cal.ticks_per_rad:
                 self._stall.pop(device_id, None)
                 continue
             since, where = self._stall.setdefault(device_id, (now, present))
             if abs(present - where) > 2:  # still moving toward its goal: restart the window
                 self._stall[device_id] = (now, present)
             elif now - since > self.stall_timeout_s:
-                cal = self.calibration[self.ids.index(device_id)]
                 self._raise_fault(
                     device_id,
                     f"stuck: following error {math.degrees(abs(goal - present) / cal.ticks_per_rad):.1f} deg "

@@ -7,6 +7,7 @@ reads it. See `hal.lab.serial_robot` for the section as a lab writes it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from pydantic import Field, field_validator
@@ -14,13 +15,23 @@ from pydantic import Field, field_validator
 from hal.config_schema import Strict, bus_ids, signs
 from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 
-__all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "Options"]
+__all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "Options", "ServoLimits"]
 
 BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)  # what X-series servos offer
 
 # Joint angle 0 at these ticks keeps the default limits (J1 30..110 deg, J2 60..180 deg) on
 # one turn of 0..4095; the real values come from the calibration wizard.
 DEFAULT_ZERO_OFFSETS = (1024, 683, 2048, 2048, 2048, 2048)
+
+
+@dataclass(frozen=True)
+class ServoLimits:
+    """Limits the arm writes into every servo at configuration (EEPROM, torque off), in SI;
+    the arm converts each into the servo's own units by its model. None: the servo keeps its own."""
+
+    velocity_limit_deg_s: float | None = None  # Velocity Limit: the servo's top speed
+    current_limit_a: float | None = None  # Current Limit, on models with current control
+    pwm_limit_percent: float | None = None  # PWM Limit: the share of supply voltage
 
 
 class ChainOptions(Strict):
@@ -45,6 +56,20 @@ class ChainOptions(Strict):
     stall_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="for this long, s (ours)")
     held_margin_deg: float = Field(
         2.0, gt=0.0, le=20.0, description="servo limits of a held joint: hold position +- this, deg (ours)"
+    )
+    velocity_limit_deg_s: float | None = Field(
+        None, gt=0.0, le=3600.0,
+        description="written into every servo's Velocity Limit in its model's units (0.229 rev/min); "
+                    "unset = the servo's own (ours)",
+    )
+    current_limit_a: float | None = Field(
+        None, gt=0.0, le=10.0,
+        description="written into every servo's Current Limit in its model's units (2.69 mA, XL330 1 mA); "
+                    "left off on models without current control (XL430, XC430); unset = the servo's own (ours)",
+    )
+    pwm_limit_percent: float | None = Field(
+        None, gt=0.0, le=100.0,
+        description="written into every servo's PWM Limit (0.113 %); unset = the servo's own (ours)",
     )
 
     @field_validator("ids")
@@ -74,6 +99,7 @@ class ChainOptions(Strict):
             "following_error_deg": self.following_error_deg,
             "stall_timeout_s": self.stall_timeout_s,
             "held_margin_deg": self.held_margin_deg,
+            "servo_limits": ServoLimits(self.velocity_limit_deg_s, self.current_limit_a, self.pwm_limit_percent),
         }
 
 

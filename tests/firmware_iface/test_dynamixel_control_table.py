@@ -1,4 +1,4 @@
-"""The X-series control table and the tick conversions, as data."""
+"""The X-series control tables, one per model, and the tick and unit conversions, as data."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from firmware_iface.dynamixel.control_table import (
+from firmware_iface.dynamixel.control_table import X_SERIES_TABLE, Register, hardware_error_names
+from firmware_iface.dynamixel.models import (
     MODELS,
-    X_SERIES_TABLE,
     XM430_W350,
-    hardware_error_names,
+    by_name,
     model,
     radians_to_ticks,
     ticks_to_radians,
@@ -58,3 +58,73 @@ def test_hardware_error_names_and_unknown_model():
     assert hardware_error_names(0b100101) == ("input_voltage", "overheating", "overload")
     with pytest.raises(KeyError, match="1020"):
         model(9999)
+
+
+# Each model's e-manual page (see firmware_iface/dynamixel/models.py for the commits), written
+# here from the pages, not from our tables: (model number, current limit range or None when it
+# has no current control, velocity limit range and factory value, voltage limit range).
+MANUAL_MODELS = {
+    "XM430-W350": (1020, (0, 1193), (0, 1023, 200), (95, 160)),
+    "XM430-W210": (1030, (0, 1193), (0, 1023, 330), (95, 160)),
+    "XH430-W350": (1000, (0, 648), (0, 1023, 130), (95, 160)),
+    "XH430-W210": (1010, (0, 648), (0, 1023, 210), (95, 160)),
+    "XM540-W270": (1120, (0, 2047), (0, 1023, 128), (95, 160)),
+    "XM540-W150": (1130, (0, 2047), (0, 1023, 230), (95, 160)),
+    "XL430-W250": (1060, None, (0, 1023, 265), (60, 140)),
+    "XC430-W150": (1070, None, (0, 1023, 460), (60, 160)),
+    "XL330-M288": (1200, (0, 1750), (0, 2047, 445), (31, 70)),
+}
+
+
+@pytest.mark.parametrize("name", MANUAL_MODELS)
+def test_each_models_table_has_its_manuals_numbers(name):
+    number, current, (v_low, v_high, v_default), voltage = MANUAL_MODELS[name]
+    spec = by_name(name)
+    table = spec.table
+    assert spec.model_number == number and model(number) is spec and spec.name == name
+    regs = sorted(table.registers.values(), key=lambda r: r.address)
+    assert all(a.end <= b.address for a, b in zip(regs, regs[1:])) and table.eeprom_end == 64
+    # What every X-series model shares: the items the arm moves and reads by.
+    for item in ("torque_enable", "operating_mode", "homing_offset", "min_position_limit", "goal_position",
+                 "present_position"):
+        assert (table[item].address, table[item].size) == (X_SERIES_TABLE[item].address, X_SERIES_TABLE[item].size)
+    vel = table["velocity_limit"]
+    assert (vel.rule.low, vel.rule.high, vel.default) == (v_low, v_high, v_default)
+    assert (table["max_voltage_limit"].rule.low, table["max_voltage_limit"].rule.high) == voltage
+    if current is None:
+        assert not spec.has_current and spec.current_unit_ma is None
+        assert not any(table.has(i) for i in ("current_limit", "goal_current", "present_current"))
+        assert table["present_load"].address == 126 and 0 not in table["operating_mode"].rule.choices
+    else:
+        lim = table["current_limit"]
+        assert (lim.rule.low, lim.rule.high, lim.default) == (*current, current[1])
+        assert table["goal_current"].rule.within == "current_limit"
+
+
+def test_what_only_some_models_have():
+    assert by_name("XM540-W270").table["external_port_mode_1"].address == 56
+    assert by_name("XL330-M288").table["pwm_slope"].address == 62
+    assert by_name("XL330-M288").current_unit_ma == 1.0 and XM430_W350.current_unit_ma == 2.69
+    assert by_name("XL330-M288").table["baud_rate"].rule.high == 6  # no 4.5 Mbps
+    assert not XM430_W350.table.has("pwm_slope")
+
+
+def test_units_convert_into_each_models_own():
+    assert XM430_W350.velocity_units(math.radians(90.0)) == 65  # 15 rev/min / 0.229, rounded down
+    assert XM430_W350.current_units(1.0) == 371 and by_name("XL330-M288").current_units(1.0) == 1000
+    with pytest.raises(ValueError, match="XL430-W250 has no current control"):
+        by_name("XL430-W250").current_units(1.0)
+    assert XM430_W350.velocity_rad_s(65) == pytest.approx(65 * 0.229 * 2 * math.pi / 60)
+
+
+def test_model_names_are_forgiving_in_case_and_refused_with_a_suggestion():
+    assert by_name("xm540w270").name == "XM540-W270"
+    with pytest.raises(KeyError, match=r"'XM540-W720'; did you mean XM540-W270\? allowed: XM430-W350, "):
+        by_name("XM540-W720")
+
+
+def test_a_variant_refuses_what_the_table_lacks_or_an_overlap():
+    with pytest.raises(ValueError, match="no item nonsense"):
+        X_SERIES_TABLE.variant(drop=("nonsense",))
+    with pytest.raises(ValueError, match="overlaps led"):
+        X_SERIES_TABLE.variant(add=(Register("x", 65, 1, "RW", "RAM"),))

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_iface.dynamixel import MODELS, DynamixelChainEmulator, LineFaults
+from firmware_iface.dynamixel import XM430_W350, DynamixelChainEmulator, LineFaults
+from firmware_iface.dynamixel.models import MODEL_NAMES, by_name
 from hal.clock import ManualClock
 from hal.config_schema import ConfigError, validate
 from hal.errors import DeviceFault, EStopLatchedError, HalError, UnsafeCommandError
 from hal.lab.dynamixel_arm import DynamixelArm
-from hal.lab.serial_options import DEFAULT_ZERO_OFFSETS, Options
+from hal.lab.serial_options import DEFAULT_ZERO_OFFSETS, Options, ServoLimits
 from hal.lab.serial_robot import open_arm, open_robot
 from hal.registry import RobotSpec
 from hal.safety import SafeArm
@@ -250,16 +252,92 @@ def test_a_stuck_joint_is_a_device_fault_and_the_arm_holds(active):
     assert clock.now() < 2.0  # found by following-error supervision, not by the move timeout
 
 
-def test_a_wrong_model_is_refused_at_configuration():
+MIXED = ("XM540-W270", "XM540-W270", "XL430-W250", "XC430-W150", "XL330-M288", "XH430-W350")
+LIMITS = ServoLimits(velocity_limit_deg_s=90.0, current_limit_a=1.0, pwm_limit_percent=50.0)
+
+
+def chain_of(names, clock: ManualClock) -> DynamixelChainEmulator:
+    return DynamixelChainEmulator(IDS, clock=clock.now, models=[by_name(n) for n in names]).start()
+
+
+@pytest.mark.parametrize("name", list(MODEL_NAMES))
+def test_every_model_is_configured_by_its_own_table(name):
     clock = ManualClock()
-    emulator = DynamixelChainEmulator(IDS, clock=clock.now, spec=MODELS[1030]).start()
+    emulator = chain_of([name] * 6, clock)
+    arm = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS, directions=DIRECTIONS,
+                       timeout_s=0.05, clock=clock, servo_limits=LIMITS)
+    try:
+        arm.configure()
+        spec = by_name(name)
+        assert arm.identity()["arm"] == f"dynamixel {name}" and arm.models[1] is spec
+        servo = emulator.servo(1)
+        # 90 deg/s = 15 rev/min = 65 units of 0.229 rev/min; 50 % = 442 units of 0.113 %.
+        assert (servo.get("velocity_limit"), servo.get("pwm_limit")) == (65, 442)
+        if spec.has_current:  # 1 A in the model's own unit: 2.69 mA (371), or 1 mA on the XL330
+            assert servo.get("current_limit") == (1000 if name == "XL330-M288" else 371)
+            assert "left off" not in arm.negotiated()["limits id 1"]
+        else:
+            assert arm.negotiated()["limits id 1"] == (f"{name}: velocity_limit 65 (90 deg/s); pwm_limit 442 (50 %); "
+                                                      f"current limit left off: the {name} has no current control")
+        assert (servo.get("min_position_limit"), servo.get("max_position_limit")) == arm.limit_ticks[1]
+    finally:
+        arm.close()
+        emulator.close()
+
+
+def test_a_mixed_chain_runs_and_homes_each_servo_by_its_own_table():
+    clock = ManualClock()
+    emulator = chain_of(MIXED, clock)
+    arm = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS, directions=DIRECTIONS,
+                       timeout_s=0.05, clock=clock)
+    safe = SafeArm(arm, SAFETY)
+    try:
+        safe.configure()
+        assert arm.identity()["arm"] == "dynamixel " + ",".join(MIXED)
+        assert arm.identity()["arm.models"] == "1120,1120,1060,1070,1200,1000"
+        assert [arm.client.spec_for(i).name for i in IDS] == list(MIXED)
+        safe.activate()
+        goal = np.radians([50.0, 150.0])
+        result = safe.move_to(goal)  # each servo moves at its own model's velocity limit
+        assert np.all(np.abs(result.state.positions - goal) <= SAFETY.arrival_tolerance)
+        safe.deactivate()
+        records = arm.home({"j1": math.radians(90.0), "j2": math.radians(180.0)})
+        assert [r.where for r in records] == ["Homing Offset (address 20)"] * 2
+    finally:
+        safe.close()
+        emulator.close()
+
+
+def test_an_unknown_model_is_refused_naming_id_number_and_the_models_known():
+    clock = ManualClock()
+    stranger = replace(XM430_W350, name="XW999", model_number=9999)
+    emulator = DynamixelChainEmulator(IDS, clock=clock.now, models=[XM430_W350, stranger] + [XM430_W350] * 4)
+    emulator.start()
     try:
         arm = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS, directions=DIRECTIONS,
                            timeout_s=0.05, clock=clock)
-        with pytest.raises(DeviceFault, match="servo id 1 is model 1030, expected XM430-W350"):
+        refusal = (r"servo id 2 on .* is model 9999, which this build does not know; "
+                   r"known: 1020 \(XM430-W350\), 1030 \(XM430-W210\), .*1200 \(XL330-M288\)$")
+        with pytest.raises(DeviceFault, match=refusal):
             arm.configure()
         assert arm.client is None  # the port was closed again
     finally:
+        emulator.close()
+
+
+def test_a_limit_beyond_one_models_range_is_refused_naming_servo_model_and_range():
+    clock = ManualClock()
+    # 2000 deg/s is 1455 units: within the XL330's 0..2047, beyond the XM430's 0..1023.
+    emulator = chain_of(["XL330-M288"] + ["XM430-W350"] * 5, clock)
+    arm = DynamixelArm(SPEC, emulator.port, ids=IDS, zero_offset_ticks=OFFSETS, directions=DIRECTIONS,
+                       timeout_s=0.05, clock=clock, servo_limits=ServoLimits(velocity_limit_deg_s=2000.0))
+    try:
+        with pytest.raises(DeviceFault, match=r"servo id 2 \(XM430-W350\) on .*: velocity_limit 2000 deg/s is 1455 "
+                                              r"units, outside the 0..1023 its e-manual allows"):
+            arm.configure()
+        assert emulator.servo(1).get("velocity_limit") == 1455
+    finally:
+        arm.close()
         emulator.close()
 
 
