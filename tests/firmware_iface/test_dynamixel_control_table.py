@@ -15,6 +15,7 @@ from firmware_iface.dynamixel.models import (
     radians_to_ticks,
     ticks_to_radians,
 )
+from tests.firmware_iface.dynamixel_manual import MANUAL_MODELS
 
 # The addresses the lab's code depends on, from the XM430-W350 e-Manual: (address, size).
 DOCUMENTED = {
@@ -58,22 +59,6 @@ def test_hardware_error_names_and_unknown_model():
     assert hardware_error_names(0b100101) == ("input_voltage", "overheating", "overload")
     with pytest.raises(KeyError, match="1020"):
         model(9999)
-
-
-# Each model's e-manual page (see firmware_iface/dynamixel/models.py for the commits), written
-# here from the pages, not from our tables: (model number, current limit range or None when it
-# has no current control, velocity limit range and factory value, voltage limit range).
-MANUAL_MODELS = {
-    "XM430-W350": (1020, (0, 1193), (0, 1023, 200), (95, 160)),
-    "XM430-W210": (1030, (0, 1193), (0, 1023, 330), (95, 160)),
-    "XH430-W350": (1000, (0, 648), (0, 1023, 130), (95, 160)),
-    "XH430-W210": (1010, (0, 648), (0, 1023, 210), (95, 160)),
-    "XM540-W270": (1120, (0, 2047), (0, 1023, 128), (95, 160)),
-    "XM540-W150": (1130, (0, 2047), (0, 1023, 230), (95, 160)),
-    "XL430-W250": (1060, None, (0, 1023, 265), (60, 140)),
-    "XC430-W150": (1070, None, (0, 1023, 460), (60, 160)),
-    "XL330-M288": (1200, (0, 1750), (0, 2047, 445), (31, 70)),
-}
 
 
 @pytest.mark.parametrize("name", MANUAL_MODELS)

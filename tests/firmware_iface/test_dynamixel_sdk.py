@@ -5,6 +5,8 @@ from __future__ import annotations
 import pytest
 
 from firmware_iface.dynamixel import DynamixelChainEmulator, protocol
+from firmware_iface.dynamixel.models import by_name
+from tests.firmware_iface.dynamixel_manual import MANUAL_MODELS
 
 sdk = pytest.importorskip("dynamixel_sdk", reason="dynamixel-sdk is not installed (pip install '.[test]')")
 
@@ -281,3 +283,51 @@ def test_firmware_without_fast_sync_read_answers_an_instruction_error():
             assert reader.txRxPacket() == sdk.COMM_SUCCESS  # the plain sync read still works
         finally:
             handler.closePort()
+
+
+# --- every model of the X series, through the SDK --------------------------------------------------
+# One chain with one servo of each model (ids 1..9), shared by the cases: each case touches only
+# its own servo, and a refused write changes nothing.
+MODEL_IDS = {name: k for k, name in enumerate(MANUAL_MODELS, start=1)}
+
+
+@pytest.fixture(scope="module")
+def every_model():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(sdk.port_handler, "LATENCY_TIMER", 250)  # as in `port`
+        models = [by_name(name) for name in MANUAL_MODELS]
+        with DynamixelChainEmulator(list(MODEL_IDS.values()), models=models) as emulator:
+            handler = sdk.PortHandler(emulator.port)
+            assert handler.openPort() and handler.setBaudRate(57600)
+            yield handler, sdk.PacketHandler(2.0)
+            handler.closePort()
+
+
+@pytest.mark.parametrize("name", MANUAL_MODELS)
+def test_every_model_answers_with_its_number_and_its_manuals_ranges(every_model, name):
+    port, packets = every_model
+    device = MODEL_IDS[name]
+    number, current, (_, velocity_high, velocity_default), (volt_low, volt_high) = MANUAL_MODELS[name]
+    assert packets.ping(port, device) == (number, sdk.COMM_SUCCESS, 0)
+    assert packets.read2ByteTxRx(port, device, 0) == (number, sdk.COMM_SUCCESS, 0)
+    # Velocity Limit (44): the factory value, the model's top of range, and a range error past it.
+    assert packets.read4ByteTxRx(port, device, 44) == (velocity_default, sdk.COMM_SUCCESS, 0)
+    assert packets.write4ByteTxRx(port, device, 44, velocity_high) == (sdk.COMM_SUCCESS, 0)
+    assert packets.write4ByteTxRx(port, device, 44, velocity_high + 1) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_RANGE)
+    assert packets.write4ByteTxRx(port, device, 44, velocity_default) == (sdk.COMM_SUCCESS, 0)
+    # Max Voltage Limit (32) in 0.1 V: a 5 V XL330 refuses what a 12 V servo takes.
+    assert packets.write2ByteTxRx(port, device, 32, volt_low - 1) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_RANGE)
+    assert packets.write2ByteTxRx(port, device, 32, volt_high + 1) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_RANGE)
+    if current is None:
+        # No current control: nothing at Current Limit (38), no current mode, a Present Load at 126.
+        assert packets.write2ByteTxRx(port, device, 38, 100) == (sdk.COMM_SUCCESS, sdk.ERRNUM_ACCESS)
+        assert packets.write1ByteTxRx(port, device, 11, 0) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_RANGE)
+        assert packets.read2ByteTxRx(port, device, 126)[1:] == (sdk.COMM_SUCCESS, 0)
+    else:
+        low, high = current
+        assert packets.read2ByteTxRx(port, device, 38) == (high, sdk.COMM_SUCCESS, 0)
+        assert packets.write2ByteTxRx(port, device, 38, high + 1) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_RANGE)
+        assert packets.write2ByteTxRx(port, device, 38, high // 2) == (sdk.COMM_SUCCESS, 0)
+        # Goal Current (102) within +-Current Limit: a data limit error past it.
+        assert packets.write2ByteTxRx(port, device, 102, high // 2 + 1) == (sdk.COMM_SUCCESS, sdk.ERRNUM_DATA_LIMIT)
+        assert packets.write2ByteTxRx(port, device, 38, high) == (sdk.COMM_SUCCESS, 0)
