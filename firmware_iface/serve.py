@@ -41,11 +41,34 @@ def parse_ids(text: str, allowed: tuple[int, int] = DYNAMIXEL_IDS) -> tuple[int,
     return tuple(ids)
 
 
-def _wait_for_interrupt() -> None:
+def parse_models(text: str | None, count: int) -> tuple[str, ...]:
+    """'XM540-W270,XL430-W250,...' (one e-manual name per id) or one name for every id, as
+    the models' canonical names; None: the XM430-W350. Raises ValueError naming what is wrong
+    (an unknown name with the closest one and the names allowed)."""
+    from firmware_iface.dynamixel.models import XM430_W350, by_name
+
+    names = [n for n in (text or XM430_W350.name).split(",") if n.strip()]
+    if len(names) == 1:
+        names *= count
+    if len(names) != count:
+        raise ValueError(f"one model for every id or one per id: {count} ids, {len(names)} models")
+    try:
+        return tuple(by_name(n).name for n in names)
+    except KeyError as exc:
+        raise ValueError(exc.args[0]) from None
+
+
+def _on_interrupt() -> threading.Event:
+    """An event Ctrl-C or SIGTERM sets. Installed before the banner that tells a caller the
+    emulator is up, so a signal sent on reading it is never the default handler's (exit 130)."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    stop.wait()
+    return stop
+
+
+def _wait_for_interrupt() -> None:
+    _on_interrupt().wait()
 
 
 def _link(target: str, link: Path | None) -> None:
@@ -70,15 +93,21 @@ def _unlink_ours(target: str, link: Path | None) -> None:
         link.unlink()
 
 
-def serve_dynamixel(ids: Sequence[int], link: Path | None) -> int:
+def serve_dynamixel(ids: Sequence[int], link: Path | None, models: Sequence[str] | None = None) -> int:
+    """A chain of `ids` (each of the model `models` names for it, XM430-W350 when None) on a
+    pseudo-terminal, until interrupted."""
     from firmware_iface.dynamixel.emulator import DynamixelChainEmulator
+    from firmware_iface.dynamixel.models import MODEL_NAMES
 
-    emulator = DynamixelChainEmulator(ids=ids).start()
+    specs = None if models is None else [MODEL_NAMES[name] for name in models]
+    emulator = DynamixelChainEmulator(ids=ids, models=specs).start()
     try:
         _link(emulator.port, link)
         where = f" (linked at {link})" if link else ""
-        print(f"dynamixel chain {list(ids)} on {emulator.port}{where}; Ctrl-C stops", flush=True)
-        _wait_for_interrupt()
+        kinds = ", ".join(dict.fromkeys(s.spec.name for s in emulator.servos))
+        stop = _on_interrupt()
+        print(f"dynamixel chain {list(ids)} ({kinds}) on {emulator.port}{where}; Ctrl-C stops", flush=True)
+        stop.wait()
     finally:
         emulator.stop()
         _unlink_ours(emulator.port, link)

@@ -91,8 +91,10 @@ def _parser() -> argparse.ArgumentParser:
 
     emulate = sub.add_parser("emulate", help="run a firmware emulator as a process of its own")
     kinds = emulate.add_subparsers(dest="firmware", required=True)
-    dxl = kinds.add_parser("dynamixel", help="a chain of XM430 servos on a pseudo-terminal")
+    dxl = kinds.add_parser("dynamixel", help="a chain of X-series servos on a pseudo-terminal")
     dxl.add_argument("--ids", default="1,2,3,4,5,6", help="servo ids, e.g. 1,2,3,4,5,6 or 1-6")
+    dxl.add_argument("--models", help="their models as the e-manual names them, one per id or one for all, "
+                                      "e.g. XM540-W270,XM540-W270,XL430-W250 (default: XM430-W350)")
     dxl.add_argument("--link", type=Path, help="also make PATH a symbolic link to the terminal")
     can_ = kinds.add_parser("cia402", help="CiA 402 drives on a python-can bus")
     can_.add_argument("--interface", required=True, help="python-can interface, e.g. socketcan")
@@ -279,7 +281,11 @@ def _emulate(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ConfigError(flag, "", str(exc)) from None
     if args.firmware == "dynamixel":
-        return serve.serve_dynamixel(ids, args.link)
+        try:
+            models = serve.parse_models(args.models, len(ids))
+        except ValueError as exc:
+            raise ConfigError("--models", "", str(exc)) from None
+        return serve.serve_dynamixel(ids, args.link, models)
     return serve.serve_cia402(ids, args.interface, args.channel, eds=args.eds)
 
 

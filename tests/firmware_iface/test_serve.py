@@ -15,7 +15,7 @@ import time
 import pytest
 
 from firmware_iface.dynamixel.client import DynamixelClient
-from firmware_iface.serve import parse_ids
+from firmware_iface.serve import parse_ids, parse_models
 
 
 def test_id_lists():
@@ -28,20 +28,32 @@ def test_id_lists():
 def test_the_emulator_runs_as_its_own_process_behind_a_link(tmp_path):
     link = tmp_path / "chain"
     proc = subprocess.Popen([sys.executable, "-m", "pointing.cli", "emulate", "dynamixel", "--ids", "1-3",
-                             "--link", str(link)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--models", "XM540-W270,xl430-w250,XL330-M288", "--link", str(link)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         banner = proc.stdout.readline()  # printed once the link is made
-        assert "dynamixel chain [1, 2, 3] on /dev/pts/" in banner, proc.stderr.read()
+        assert "dynamixel chain [1, 2, 3] (XM540-W270, XL430-W250, XL330-M288) on /dev/pts/" in banner, \
+            proc.stderr.read()
         assert link.is_symlink()
         client = DynamixelClient(str(link))
         try:
-            assert sorted(client.broadcast_ping()) == [1, 2, 3]
+            found = client.broadcast_ping()
+            assert {i: p.model_number for i, p in found.items()} == {1: 1120, 2: 1060, 3: 1200}
         finally:
             client.close()
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
     assert not link.exists()
+
+
+def test_models_one_per_id_or_one_for_all_by_their_e_manual_names():
+    assert parse_models(None, 2) == ("XM430-W350", "XM430-W350")
+    assert parse_models("XC430-W150", 3) == ("XC430-W150",) * 3
+    with pytest.raises(ValueError, match="3 ids, 2 models"):
+        parse_models("XC430-W150,XL330-M288", 3)
+    with pytest.raises(ValueError, match="did you mean XL330-M288"):
+        parse_models("XL330-M228", 1)
 
 
 def test_bad_ids_exit_2():
