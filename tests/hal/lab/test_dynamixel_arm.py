@@ -361,6 +361,11 @@ def test_serial_options_are_checked_at_the_edge():
         validate(Options, {"direction": [1, 1, 0, 1, 1, 1]}, "pointing.toml", prefix="serial")
     with pytest.raises(ConfigError, match=r"serial\.ids"):
         validate(Options, {"ids": [1, 1, 3, 4, 5, 6]}, "pointing.toml", prefix="serial")
+    with pytest.raises(ConfigError, match=r"serial\.current_limit_a"):
+        validate(Options, {"current_limit_a": -1.0}, "pointing.toml", prefix="serial")
+    assert Options().arm_kwargs()["servo_limits"] == ServoLimits()
+    chosen = validate(Options, {"velocity_limit_deg_s": 90, "pwm_limit_percent": 50}, "pointing.toml", prefix="serial")
+    assert chosen.arm_kwargs()["servo_limits"] == ServoLimits(90.0, None, 50.0)
 
 
 def test_serial_open_robot_is_the_lab_robot_arm_camera_and_person(tmp_path):
