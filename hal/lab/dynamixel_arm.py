@@ -279,6 +279,7 @@ class DynamixelArm(Arm):
 
     def _on_configure(self) -> None:
         self.client = self._open_client()
+        self._limits_applied.clear()  # what this configuration writes, not an earlier one
         try:
             for cal in self.calibration:
                 with self._faults(cal.id, "ping"):
