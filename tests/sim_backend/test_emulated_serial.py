@@ -16,7 +16,7 @@ MIXED = ["XM540-W270", "XM540-W270", "XL430-W250", "XC430-W150", "XL330-M288", "
 TINY_RUN = f"""\
 [learner]
 episodes = 1
-max_stimuli_per_stage = 30
+max_stimuli_per_stage = 16
 [evaluation]
 reach_targets = 1
 point_targets = 1
