@@ -63,6 +63,15 @@ def comparable(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in metrics.items() if k not in ("wall_time_s", "config_hash")}
 
 
+def differences(a: Any, b: Any, path: str = "") -> list[str]:
+    """The paths (a.b.c) at which two metrics documents differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b)) for d in differences(a.get(k), b.get(k), f"{path}.{k}".lstrip("."))]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in differences(x, y, f"{path}[{i}]")]
+    return [] if a == b else [path]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, help="episodes per run (default: the config's, a full run)")
@@ -79,7 +88,8 @@ def main() -> int:
         metrics, wall, identity = run_chain(models, args.episodes, args.seed)
         if name == "XM430-W350":
             reference = comparable(metrics)
-        same = "-" if reference is None else ("yes" if comparable(metrics) == reference else "NO")
+        diff = [] if reference is None else differences(reference, comparable(metrics))
+        same = "-" if reference is None else ("yes" if not diff else "NO")
         pointing, evaluation = metrics["pointing"], metrics["evaluation"]
         line = metrics["line_faults"]["dynamixel"]
         captured = f"{sum(pointing['episode_success'])}/{pointing['episodes']}"
@@ -87,6 +97,8 @@ def main() -> int:
               f"{evaluation['pointing_success_rate']:>6.3f} {line['requests']:>9} {line['device_faults']:>6} "
               f"{wall:>7.1f}  {same}")
         print(f"{'':<12} arm: {identity}")
+        if diff:
+            print(f"{'':<12} differs at: {', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}")
         failed += (not metrics["finished"]) or line["device_faults"] > 0 or same == "NO"
     return 1 if failed else 0
 
