@@ -10,8 +10,9 @@ serial-emu` (a process of its own, its evaluation included) in a temporary direc
 after another. Without `--episodes` it is the full default run (the config's episodes).
 
 Printed per chain: whether it finished, the episodes that ended in a capture, the evaluation's
-reach and pointing success, the line's requests and device faults, the wall time, and whether
-its metrics (wall time aside) equal the XM430-W350 chain's. They should: on serial-emu the
+reach and pointing success, the line's requests, retried late replies and device faults, the
+wall time, and whether its metrics (wall time and the wall-clock retry counters aside) equal
+the XM430-W350 chain's, and where they differ if not. They should: on serial-emu the
 servos' goals drive the simulated arm and the physics says where it is, so the model changes
 what the arm reads and writes at bring-up (the table it names registers by), never the motion.
 """
@@ -59,8 +60,15 @@ def run_chain(models: tuple[str, ...], episodes: int | None, seed: int) -> tuple
     return metrics, wall, identity
 
 
+# The client's reply timeouts are wall time (sim_backend.emulated_serial): on a loaded machine a
+# late reply is retried, which changes these counters and nothing else. Shown, not compared.
+WALL_CLOCK_COUNTERS = ("timeouts", "retries", "skipped_replies", "merged_sync_reads")
+
+
 def comparable(metrics: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in metrics.items() if k not in ("wall_time_s", "config_hash")}
+    kept = {k: v for k, v in metrics.items() if k not in ("wall_time_s", "config_hash")}
+    line = {k: v for k, v in kept["line_faults"]["dynamixel"].items() if k not in WALL_CLOCK_COUNTERS}
+    return {**kept, "line_faults": {**kept["line_faults"], "dynamixel": line}}
 
 
 def differences(a: Any, b: Any, path: str = "") -> list[str]:
@@ -81,7 +89,7 @@ def main() -> int:
     reference: dict[str, Any] | None = None
     print(f"serial-emu, seed {args.seed}, episodes {args.episodes or 'as configured'}")
     header = (f"{'chain':<12} {'finished':>8} {'captured':>9} {'reach':>6} {'point':>6} {'requests':>9} "
-              f"{'faults':>6} {'wall s':>7}  same as XM430-W350")
+              f"{'retries':>7} {'faults':>6} {'wall s':>7}  same as XM430-W350")
     print(header)
     failed = 0
     for name, models in chains(args.only).items():
@@ -94,8 +102,8 @@ def main() -> int:
         line = metrics["line_faults"]["dynamixel"]
         captured = f"{sum(pointing['episode_success'])}/{pointing['episodes']}"
         print(f"{name:<12} {metrics['finished']!s:>8} {captured:>9} {evaluation['reach_success_rate']:>6.3f} "
-              f"{evaluation['pointing_success_rate']:>6.3f} {line['requests']:>9} {line['device_faults']:>6} "
-              f"{wall:>7.1f}  {same}")
+              f"{evaluation['pointing_success_rate']:>6.3f} {line['requests']:>9} {line['retries']:>7} "
+              f"{line['device_faults']:>6} {wall:>7.1f}  {same}")
         print(f"{'':<12} arm: {identity}")
         if diff:
             print(f"{'':<12} differs at: {', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}")
