@@ -46,6 +46,23 @@ def parse_ids(text: str, allowed: tuple[int, int] = DYNAMIXEL_IDS) -> tuple[int,
     return tuple(ids)
 
 
+def parse_models(text: str | None, count: int) -> tuple[str, ...]:
+    """'XM540-W270,XL430-W250,...' (one e-manual name per id) or one name for every id, as
+    the models' canonical names; None: the XM430-W350. Raises ValueError naming what is wrong
+    (an unknown name with the closest one and the names allowed)."""
+    from firmware_iface.dynamixel.models import XM430_W350, by_name
+
+    names = [n for n in (text or XM430_W350.name).split(",") if n.strip()]
+    if len(names) == 1:
+        names *= count
+    if len(names) != count:
+        raise ValueError(f"one model for every id or one per id: {count} ids, {len(names)} models")
+    try:
+        return tuple(by_name(n).name for n in names)
+    except KeyError as exc:
+        raise ValueError(exc.args[0]) from None
+
+
 def _interrupt() -> threading.Event:
     """An event Ctrl-C or SIGTERM sets. Installed before the banner is printed: a caller that
     reads the banner and interrupts at once must find the handlers there, or the process dies
@@ -78,10 +95,17 @@ def _unlink_ours(target: str, link: Path | None) -> None:
         link.unlink()
 
 
-def serve_dynamixel(ids: Sequence[int], link: Path | None) -> int:
+def serve_dynamixel(ids: Sequence[int], link: Path | None, models: Sequence[str] | None = None) -> int:
+    """A chain of `ids` (each of the model `models` names for it, XM430-W350 when None) on a
+    pseudo-terminal (linked at `link`) until interrupted; a `link` that exists raises
+    FileExistsError naming it."""
     from firmware_iface.dynamixel.emulator import DynamixelChainEmulator
+    from firmware_iface.dynamixel.models import MODEL_NAMES
 
-    return _serve_chain(DynamixelChainEmulator(ids=ids), f"dynamixel chain {list(ids)}", link)
+    specs = None if models is None else [MODEL_NAMES[name] for name in models]
+    emulator = DynamixelChainEmulator(ids=ids, models=specs)
+    kinds = ", ".join(dict.fromkeys(s.spec.name for s in emulator.servos))
+    return _serve_chain(emulator, f"dynamixel chain {list(ids)} ({kinds})", link)
 
 
 def serve_feetech(ids: Sequence[int], link: Path | None) -> int:

@@ -16,7 +16,7 @@ from pydantic import Field, field_validator
 from hal.config_schema import Strict, interval
 from hal.lab.can_options import DriveOptions
 from hal.lab.feetech_options import FeetechChainOptions
-from hal.lab.serial_options import ChainOptions
+from hal.lab.serial_options import DynamixelChainOptions
 
 
 class EmulatedLineOptions(Strict):
@@ -31,8 +31,15 @@ class EmulatedLineOptions(Strict):
     fault_seed: int = Field(0, ge=0, lt=2**32, description="seed of the line faults (ours)")
 
 
-class ChainEmulatorOptions(EmulatedLineOptions, ChainOptions):
-    """`[sim.dynamixel]`: the emulated XM430 chain of `serial-emu`, and its line faults."""
+class ChainEmulatorOptions(EmulatedLineOptions, DynamixelChainOptions):
+    """`[sim.dynamixel]`: the emulated X-series chain of `serial-emu`, and its line faults."""
+
+    models: tuple[str, str, str, str, str, str] = Field(
+        ("XM430-W350",) * 6,
+        description="the model of each emulated servo, per id, as the e-manual names it (XM430-W350, "
+                    "XM430-W210, XH430-W350, XH430-W210, XM540-W270, XM540-W150, XL430-W250, XC430-W150, "
+                    "XL330-M288); the arm reads each at ping, nothing else changes (ours)",
+    )
 
     fast_sync_read: bool = Field(
         True, description="the servos' firmware has Fast Sync Read; false emulates older firmware, "
@@ -43,6 +50,16 @@ class ChainEmulatorOptions(EmulatedLineOptions, ChainOptions):
         description="per id, ticks each encoder reads beyond the joint's true position (a horn "
                     "mounted off), until homing writes the servos' Homing Offset (ours)",
     )
+
+    @field_validator("models")
+    @classmethod
+    def _models(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        from firmware_iface.dynamixel.models import by_name  # only when a chain names its models
+
+        try:
+            return tuple(by_name(name).name for name in v)
+        except KeyError as exc:
+            raise ValueError(exc.args[0]) from None
 
     @field_validator("encoder_offset_ticks")
     @classmethod

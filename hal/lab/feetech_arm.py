@@ -35,7 +35,7 @@ class FeetechArm(ServoChainArm):
         # The shortest way round: present positions wrap at one turn.
         return raw, (raw - target + ticks // 2) % ticks - ticks // 2
 
-    def _offset_refused(self, offset: int) -> str | None:
+    def _offset_refused(self, device_id: int, offset: int) -> str | None:
         field = self.model.table["homing_offset"]
         return None if field.allows(offset) else field.allowed()
 

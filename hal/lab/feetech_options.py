@@ -13,8 +13,7 @@ from typing import ClassVar
 from pydantic import Field, field_validator
 
 from hal.config_schema import bus_ids
-from hal.lab.serial_options import ChainOptions
-from hal.lab.serial_options import Options as SerialOptions
+from hal.lab.serial_options import ChainOptions, LabChainOptions
 
 __all__ = ["BAUD_RATES", "FeetechChainOptions", "Options"]
 
@@ -32,7 +31,7 @@ class FeetechChainOptions(ChainOptions):
         return bus_ids(v, 0, 253, "servo ids")
 
 
-class Options(FeetechChainOptions, SerialOptions):
+class Options(FeetechChainOptions, LabChainOptions):
     section: ClassVar[str] = "feetech"
 
     port: str | None = Field(

@@ -7,6 +7,7 @@ reads it. See `hal.lab.serial_robot` for the section as a lab writes it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from pydantic import Field, field_validator
@@ -14,13 +15,24 @@ from pydantic import Field, field_validator
 from hal.config_schema import Strict, bus_ids, signs
 from hal.lab.camera_options import CameraOptions, UsbCameraOptions
 
-__all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "Options"]
+__all__ = ["BAUD_RATES", "DEFAULT_ZERO_OFFSETS", "ChainOptions", "DynamixelChainOptions", "LabChainOptions", "Options",
+           "ServoLimits"]
 
 BAUD_RATES = (57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)  # what X-series servos offer
 
 # Joint angle 0 at these ticks keeps the default limits (J1 30..110 deg, J2 60..180 deg) on
 # one turn of 0..4095; the real values come from the calibration wizard.
 DEFAULT_ZERO_OFFSETS = (1024, 683, 2048, 2048, 2048, 2048)
+
+
+@dataclass(frozen=True)
+class ServoLimits:
+    """Limits the arm writes into every servo at configuration (EEPROM, torque off), in SI;
+    the arm converts each into the servo's own units by its model. None: the servo keeps its own."""
+
+    velocity_limit_deg_s: float | None = None  # Velocity Limit: the servo's top speed
+    current_limit_a: float | None = None  # Current Limit, on models with current control
+    pwm_limit_percent: float | None = None  # PWM Limit: the share of supply voltage
 
 
 class ChainOptions(Strict):
@@ -77,7 +89,33 @@ class ChainOptions(Strict):
         }
 
 
-class Options(ChainOptions):
+class DynamixelChainOptions(ChainOptions):
+    """A Dynamixel X-series chain: the shared chain options and the limits written in each
+    servo's model's units at configuration."""
+
+    velocity_limit_deg_s: float | None = Field(
+        None, gt=0.0, le=3600.0,
+        description="written into every servo's Velocity Limit in its model's units (0.229 rev/min); "
+                    "unset = the servo's own (ours)",
+    )
+    current_limit_a: float | None = Field(
+        None, gt=0.0, le=10.0,
+        description="written into every servo's Current Limit in its model's units (2.69 mA, XL330 1 mA); "
+                    "left off on models without current control (XL430, XC430); unset = the servo's own (ours)",
+    )
+    pwm_limit_percent: float | None = Field(
+        None, gt=0.0, le=100.0,
+        description="written into every servo's PWM Limit (0.113 %); unset = the servo's own (ours)",
+    )
+
+    def arm_kwargs(self) -> dict[str, Any]:
+        return {**super().arm_kwargs(), "servo_limits": ServoLimits(
+            self.velocity_limit_deg_s, self.current_limit_a, self.pwm_limit_percent)}
+
+
+class LabChainOptions(ChainOptions):
+    """A lab's serial chain, whatever its protocol: the adapter's port, its rate and the camera."""
+
     section: ClassVar[str] = "serial"  # where a lab writes it, for the messages
 
     # No default: /dev/ttyUSB0 is whichever adapter the kernel numbered first this boot, so a
@@ -93,14 +131,6 @@ class Options(ChainOptions):
     )
     camera: CameraOptions = Field(default_factory=UsbCameraOptions, description="the camera over the table")
 
-    @field_validator("baudrate")
-    @classmethod
-    def _baud(cls, v: int) -> int:
-        if v not in BAUD_RATES:
-            rates = ", ".join(str(b) for b in BAUD_RATES)
-            raise ValueError(f"{v} is not a Dynamixel X-series rate ({rates})")
-        return v
-
     def unset_required(self) -> dict[str, str]:
         """Keys the serial backend needs that have no default, with why: checked when the
         config names this backend, and again when the arm is opened."""
@@ -108,3 +138,15 @@ class Options(ChainOptions):
             return {}
         return {"port": "not set, and there is no default (a /dev/ttyUSBn number changes across reboots); run "
                         f"`pointing devices` and set [{self.section}] port to the adapter's /dev/serial/by-id/... path"}
+
+
+class Options(DynamixelChainOptions, LabChainOptions):
+    """`[serial]`: the lab's Dynamixel chain."""
+
+    @field_validator("baudrate")
+    @classmethod
+    def _baud(cls, v: int) -> int:
+        if v not in BAUD_RATES:
+            rates = ", ".join(str(b) for b in BAUD_RATES)
+            raise ValueError(f"{v} is not a Dynamixel X-series rate ({rates})")
+        return v

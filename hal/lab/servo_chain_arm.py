@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Protocol
 
 import numpy as np
@@ -133,7 +133,8 @@ class ServoChainArm(Arm):
         self.url = url
         self.identity_port = identity_port or url  # an emulator's pty changes every run
         model = model if model is not None else self.default_model
-        self.model: Any = model  # the protocol's model spec: name, model number, ticks
+        self.model: Any = model  # the model the chain is built for (its table until a ping says otherwise)
+        self.models: dict[int, Any] = {}  # by servo id: the model its ping at configuration named
         self.held_names = tuple(spec.held)
         self.all_names = tuple(spec.joint_names) + self.held_names
         n = len(self.all_names)
@@ -157,7 +158,7 @@ class ServoChainArm(Arm):
         self._timeout_s = timeout_s
         self._retries = retries
         self._open_port = open_port
-        self.following_error_ticks = math.radians(following_error_deg) * self.calibration[0].ticks_per_rad
+        self.following_error = math.radians(following_error_deg)
         self.stall_timeout_s = stall_timeout_s
         self.held_margin = math.radians(held_margin_deg)
         self.client: Any = None  # the protocol's client while configured
@@ -171,6 +172,7 @@ class ServoChainArm(Arm):
         self._fault: DeviceFault | None = None
         self._fast_read = False
         self._read_choice: str | None = None  # what configure chose to read with, and why
+        self._limits_applied: dict[int, str] = {}  # per servo: further limits written, or why not
 
     # --- what a bus says -------------------------------------------------------------------------
 
@@ -188,8 +190,8 @@ class ServoChainArm(Arm):
         from the present position and the offset it was read with."""
         raise NotImplementedError
 
-    def _offset_refused(self, offset: int) -> str | None:
-        """What the servo allows, when it would refuse `offset`; None when it takes it."""
+    def _offset_refused(self, device_id: int, offset: int) -> str | None:
+        """What servo `device_id` allows, when it would refuse `offset`; None when it takes it."""
         raise NotImplementedError
 
     def _write_homing_offset(self, client: Any, device_id: int, offset: int) -> None:
@@ -197,6 +199,23 @@ class ServoChainArm(Arm):
 
     def _hardware_error_names(self, bits: int) -> tuple[str, ...]:
         raise NotImplementedError
+
+    def _model_for(self, device_id: int, model_number: int) -> Any:
+        """The model spec for the number servo `device_id` answered its ping with. By default
+        only the chain's own model; a bus whose arm knows several picks the servo's here.
+        Raises DeviceFault naming the servo, its model number and what is known."""
+        if model_number != self.model.model_number:
+            raise DeviceFault(
+                self.device_name,
+                f"servo id {device_id} is model {model_number}, expected "
+                f"{self.model.name} (model {self.model.model_number})",
+            )
+        return self.model
+
+    def _write_servo_limits(self, device_id: int) -> str | None:
+        """Further limits a bus writes at configuration (after the position limits), in the
+        servo's own units; what was written or left off, for `negotiated()`. None: none."""
+        return None
 
     def _describe_refusal(self, exc: BaseException, action: str) -> tuple[int | str | None, str] | None:
         """(the servo, what it refused) for a protocol's refusal error; None for any other."""
@@ -242,8 +261,9 @@ class ServoChainArm(Arm):
                 finally:
                     client.close()
         pinged = [self._pinged[i] for i in self.ids]
+        names = [self._model_name(p.model_number) for p in pinged]
         return {
-            "arm": f"{self.family} {self.model.name}",
+            "arm": f"{self.family} " + (names[0] if len(set(names)) == 1 else ",".join(names)),
             "arm.port": self.identity_port,
             "arm.baudrate": str(self._baudrate),
             "arm.ids": ",".join(str(i) for i in self.ids),
@@ -255,8 +275,17 @@ class ServoChainArm(Arm):
         """How the present positions are read, as configure chose from what the firmware has:
         {"read": "fast sync read (0x8A)"}, or {"read": "sync read (fast sync read refused:
         ...)"}; empty before the first configuration. Kept out of `identity()`: the same
-        servos are the same devices whichever read they are polled with."""
-        return {} if self._read_choice is None else {"read": self._read_choice}
+        servos are the same devices whichever read they are polled with. Where further limits
+        were set, "limits id N" says what each servo was given, in its own units, or why not."""
+        if self._read_choice is None:
+            return {}
+        return {"read": self._read_choice, **{f"limits id {i}": v for i, v in self._limits_applied.items()}}
+
+    def _model_name(self, model_number: int) -> str:
+        try:
+            return str(self._model_for(-1, model_number).name)
+        except DeviceFault:
+            return f"model {model_number}"
 
     def _negotiate_read(self, client: Any) -> None:
         """Probe Fast Sync Read once; fall back to Sync Read when the firmware refuses it (or
@@ -304,18 +333,17 @@ class ServoChainArm(Arm):
 
     def _on_configure(self) -> None:
         self.client = self._open_client()
+        self._limits_applied.clear()  # what this configuration writes, not an earlier one
         try:
             for cal in self.calibration:
                 with self._faults(cal.id, "ping"):
                     found = self.client.ping(cal.id)
                 self._pinged[cal.id] = found
-                if found.model_number != self.model.model_number:
-                    raise DeviceFault(
-                        self.device_name,
-                        f"servo id {cal.id} is model {found.model_number}, expected "
-                        f"{self.model.name} (model {self.model.model_number})",
-                    )
+                self._use_model(cal.id, found.model_number)
                 self._check_hardware_error(cal.id)
+            # Each servo's own ticks a turn, from its model's table.
+            self.calibration = tuple(replace(cal, ticks_per_rev=self.models[cal.id].ticks_per_rev)
+                                     for cal in self.calibration)
             for cal, (low, high) in zip(self.calibration, self._limits_rad()):
                 min_ticks, max_ticks = self._limit_ticks(cal, low, high)
                 with self._faults(cal.id, "configuration (torque off, position mode, limits)"):
@@ -323,11 +351,21 @@ class ServoChainArm(Arm):
                     self.client.set_position_mode(cal.id)
                     self.client.write_position_limits(cal.id, min_ticks, max_ticks)
                 self.limit_ticks[cal.id] = (min_ticks, max_ticks)
+                written = self._write_servo_limits(cal.id)
+                if written:
+                    self._limits_applied[cal.id] = written
             self._negotiate_read(self.client)
             self._read_positions()
         except Exception:
             self._close_client()
             raise
+
+    def _use_model(self, device_id: int, model_number: int) -> None:
+        spec = self._model_for(device_id, model_number)
+        self.models[device_id] = spec
+        use = getattr(self._require_client(), "use_model", None)
+        if use is not None:  # a client that keeps a table per servo
+            use(device_id, spec)
 
     def _on_activate(self) -> None:
         for device_id in self.ids:
@@ -383,7 +421,7 @@ class ServoChainArm(Arm):
                 before = client.read_register(cal.id, "present_position")
                 old = client.read_register(cal.id, "homing_offset")
             raw, offset = self._homing_offset(before, old, target)  # raw: the encoder alone
-            allowed = self._offset_refused(offset)
+            allowed = self._offset_refused(cal.id, offset)
             if allowed:
                 raise DeviceFault(
                     self.device_name,
@@ -467,12 +505,12 @@ class ServoChainArm(Arm):
         a, b = sorted((cal.to_ticks(low), cal.to_ticks(high)))
         # Inward rounding: the servo's own limits never lie outside the calibrated ones.
         min_ticks, max_ticks = math.ceil(a - 1e-9), math.floor(b + 1e-9)
-        if min_ticks < 0 or max_ticks >= self.model.ticks_per_rev:
+        if min_ticks < 0 or max_ticks >= cal.ticks_per_rev:
             raise ConfigError(
                 self.section,
                 "zero_offset_ticks",
                 f"servo id {cal.id}: limits [{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg map to "
-                f"ticks [{min_ticks}, {max_ticks}], outside 0..{self.model.ticks_per_rev - 1}; "
+                f"ticks [{min_ticks}, {max_ticks}], outside 0..{cal.ticks_per_rev - 1}; "
                 "choose a zero offset that keeps the joint's range on one turn",
             )
         return min_ticks, max_ticks
@@ -550,14 +588,14 @@ class ServoChainArm(Arm):
             if device_id not in self._goal:
                 continue
             present, goal = self._present[device_id], self._goal[device_id]
-            if abs(goal - present) <= self.following_error_ticks:
+            cal = self.calibration[self.ids.index(device_id)]
+            if abs(goal - present) <= self.following_error * cal.ticks_per_rad:
                 self._stall.pop(device_id, None)
                 continue
             since, where = self._stall.setdefault(device_id, (now, present))
             if abs(present - where) > 2:  # still moving toward its goal: restart the window
                 self._stall[device_id] = (now, present)
             elif now - since > self.stall_timeout_s:
-                cal = self.calibration[self.ids.index(device_id)]
                 self._raise_fault(
                     device_id,
                     f"stuck: following error {math.degrees(abs(goal - present) / cal.ticks_per_rad):.1f} deg "
