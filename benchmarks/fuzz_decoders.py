@@ -1303,9 +1303,9 @@ class Cia402ClientSdo(Decoder):
         elif op[0] == "positions":
             client.read()
         elif op[0] == "read":
-            client._read(1, op[1], 1 if op[1] == 0x1018 else 0)
+            client.sdo.read(1, op[1], 1 if op[1] == 0x1018 else 0)
         else:
-            client._write(1, *op[1])
+            client.sdo.write(1, *op[1])
         if self.swallowed.caught:
             raise Hidden(self.swallowed.caught.pop(0), "logged by canopen instead of raised")
         return "accepted"

@@ -7,6 +7,17 @@ machine to OPERATION ENABLED), then sends set-points with the new-set-point hand
 reads positions in radians. Heartbeat loss, EMCY and drive faults become typed errors naming
 the node; ``check()`` raises them, and every other call checks first.
 
+The client is a facade over parts with one job each, as canopen's ``RemoteNode`` is made of
+``sdo``, ``pdo``, ``nmt`` and ``emcy``:
+
+* ``sdo`` (``SdoAccess``): reads and writes by index, with counted retries;
+* ``pdo`` (``PdoLink``): PDO planning and mapping, SYNC, and the process data (statusword,
+  position, controlword, target) over PDO or SDO;
+* ``supervision`` (``Supervision``): NMT boot-up, heartbeats both ways or node guarding, EMCY,
+  frame screening and the queue of errors ``check()`` raises;
+* ``drives`` (``DriveControl``): the 402 state machine, modes of operation, homing, quick stop;
+* ``setpoints`` (``Setpoints``): the new-set-point handshake.
+
 The new-set-point handshake (profile position mode) has a blocking form, ``command()`` and
 ``hold()``, which return once the drive has acknowledged, and a non-blocking one for a control
 loop: ``send_setpoint()`` stages the target and raises controlword bit 4, nothing more, and
@@ -33,62 +44,43 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import logging
 import math
-import struct
-import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import can
 import canopen
-from canopen.emcy import EmcyError
-from canopen.objectdictionary import ObjectDictionaryError
-from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from . import codec
+from .drive_control import HOMING_METHODS, MODE_HOMING, MODE_PROFILE_POSITION, DriveControl
 from .errors import (
     Cia402CommandError,
     Cia402ConfigError,
-    Cia402EmcyError,
     Cia402Error,
-    Cia402FaultError,
     Cia402FrameError,
-    Cia402HeartbeatError,
     Cia402LimitError,
     Cia402SdoError,
     Cia402SdoTimeoutError,
-    Cia402StateError,
-    Cia402TimeoutError,
 )
 from .logs import RecentLog
 from .negotiation import DrivePlan, plan
-from .od import INT32_MAX, INT32_MIN, find_variable, load, object_dictionary, sdo_variable
-from .statemachine import (
-    AUTOMATIC,
-    CONTROLWORD,
-    CW_NEW_SETPOINT,
-    SW_HOMING_ATTAINED,
-    SW_SETPOINT_ACK,
-    SW_TARGET_REACHED,
-    Command,
-    State,
-    next_command,
-    state_from_statusword,
-)
+from .od import INT32_MAX, INT32_MIN, find_variable, load, object_dictionary
+from .pdo_link import SYNC_COB_ID, PdoLink
+from .sdo_access import SdoAccess
+from .setpoints import CW_ENABLED, SetpointHandshake, Setpoints
+from .statemachine import State
+from .supervision import Supervision
+from .timing import Timing
 from .units import JointScaling
+from .waits import FrameNews, Waiter
 
-logger = logging.getLogger(__name__)
-T = TypeVar("T")
+__all__ = ["CW_ENABLED", "HOMING_METHODS", "MODE_HOMING", "MODE_PROFILE_POSITION", "QUICK_STOP_STAY",
+           "SYNC_COB_ID", "Cia402Client", "EdsSource", "JointScaling", "JointSpec", "SetpointHandshake",
+           "default_joints"]
 
-MODE_PROFILE_POSITION, MODE_HOMING = 1, 6
-HOMING_METHODS = (37, 35)  # homing on the current position, in CiA 402's newer and older numbering
 QUICK_STOP_STAY = 6  # 0x605A: decelerate on the quick stop ramp, stay in QUICK STOP ACTIVE
-CW_ENABLED = CONTROLWORD[Command.ENABLE_OPERATION]
-SYNC_COB_ID = 0x080
 EdsSource = str | Path | Mapping[int, str | Path] | None
 
 
@@ -128,20 +120,6 @@ class JointSpec:
         return min(a, b), max(a, b)  # a negative direction swaps them
 
 
-@dataclass
-class SetpointHandshake:
-    """One drive's new-set-point handshake while controlword bit 4 is up.
-
-    ``counts`` went out with the rising bit at ``raised_at`` (``time.monotonic()``); the
-    drive has not been seen acknowledging it yet. ``queued`` is a newer set-point asked for
-    meanwhile: it replaces any older one queued and is sent once the drive acknowledges.
-    """
-
-    counts: int
-    raised_at: float
-    queued: int | None = None
-
-
 _DEFAULT_SCALING = JointScaling()  # frozen: one shared instance is the default everywhere
 
 
@@ -153,6 +131,8 @@ def default_joints(scaling: JointScaling = _DEFAULT_SCALING) -> tuple[JointSpec,
         JointSpec("j2", 2, scaling, (deg(60), deg(180))),
         *(JointSpec(f"j{n}", n, scaling, commanded=False) for n in range(3, 7)),
     )
+
+
 
 
 class _SupervisedNetwork(canopen.Network):
@@ -169,59 +149,62 @@ class _SupervisedNetwork(canopen.Network):
         try:
             self._client._screen(can_id, bytes(data))
         except Cia402FrameError as exc:
-            self._client._count_frame_error(exc)
+            self._client.supervision.count_frame_error(exc)
             return
         super().notify(can_id, data, timestamp)
-        self._client._heard(can_id)  # after canopen has decoded it, so a woken wait sees it
+        self._client.news.frame(can_id)  # after canopen has decoded it, so a woken wait sees it
+
+
+_DEFAULTS = Timing()
 
 
 class Cia402Client:
     """CiA 402 drives of one arm. Timeouts are class attributes so tests can shorten them;
-    ``timeouts={"SDO_TIMEOUT": 0.05, ...}`` overrides them for one client.
+    ``timeouts={"SDO_TIMEOUT": 0.05, ...}`` overrides them for one client (``Timing`` says
+    what each one is).
 
     The host's own heartbeat comes from python-can's periodic sender (``host_heartbeat=
     "thread"``) or, with ``"manual"``, from ``beat()`` calls on the ``now`` clock: a caller
     that steps simulated time beats on every step."""
 
-    SDO_TIMEOUT = 0.3  # s per SDO attempt
-    SDO_ATTEMPTS = 3
-    BOOTUP_TIMEOUT = 1.0
-    STATE_TIMEOUT = 1.0  # s to reach a 402 state
-    SETPOINT_ACK_TIMEOUT = 0.5
-    POLL_INTERVAL = 0.002  # s between looks of a wait whose answer is read over SDO
-    # s a wait on what an event-driven TPDO reports goes without looking, if no frame wakes it
-    # first: long, as each early wake-up costs the threads that carry the reply; short beside
-    # HEARTBEAT_TIMEOUT, so a heartbeat missed on the clock is still seen in time.
-    PDO_WAIT_LOOK = 0.01
-    DRIVE_HEARTBEAT_MS = 50  # written to each drive's 0x1017
-    HEARTBEAT_TIMEOUT = 0.3  # s of drive silence the host tolerates
-    HOST_HEARTBEAT_PERIOD = 0.05  # s, the host's own heartbeat
-    CONSUMER_TIMEOUT_MS = 250  # written to each drive's 0x1016: host silence it tolerates
-    TPDO_EVENT_TIMER_MS = 100
-    SYNC_PERIOD = 0.01  # s: at most this stale, a SYNC-triggered TPDO read while waiting
-    NOTIFIER_CYCLE = 0.05
-    QUICK_STOP_WAIT = 0.25  # s quick_stop_all() waits for the drives to report the stop
-    HOST_NODE_ID = 0x7F
+    SDO_TIMEOUT = _DEFAULTS.SDO_TIMEOUT
+    SDO_ATTEMPTS = _DEFAULTS.SDO_ATTEMPTS
+    BOOTUP_TIMEOUT = _DEFAULTS.BOOTUP_TIMEOUT
+    STATE_TIMEOUT = _DEFAULTS.STATE_TIMEOUT
+    SETPOINT_ACK_TIMEOUT = _DEFAULTS.SETPOINT_ACK_TIMEOUT
+    POLL_INTERVAL = _DEFAULTS.POLL_INTERVAL
+    PDO_WAIT_LOOK = _DEFAULTS.PDO_WAIT_LOOK
+    DRIVE_HEARTBEAT_MS = _DEFAULTS.DRIVE_HEARTBEAT_MS
+    HEARTBEAT_TIMEOUT = _DEFAULTS.HEARTBEAT_TIMEOUT
+    HOST_HEARTBEAT_PERIOD = _DEFAULTS.HOST_HEARTBEAT_PERIOD
+    CONSUMER_TIMEOUT_MS = _DEFAULTS.CONSUMER_TIMEOUT_MS
+    TPDO_EVENT_TIMER_MS = _DEFAULTS.TPDO_EVENT_TIMER_MS
+    SYNC_PERIOD = _DEFAULTS.SYNC_PERIOD
+    NOTIFIER_CYCLE = _DEFAULTS.NOTIFIER_CYCLE
+    QUICK_STOP_WAIT = _DEFAULTS.QUICK_STOP_WAIT
+    HOST_NODE_ID = _DEFAULTS.HOST_NODE_ID
     TIMEOUT_NAMES = ("SDO_TIMEOUT", "SDO_ATTEMPTS", "BOOTUP_TIMEOUT", "STATE_TIMEOUT",
                      "SETPOINT_ACK_TIMEOUT", "POLL_INTERVAL", "DRIVE_HEARTBEAT_MS",
                      "HEARTBEAT_TIMEOUT", "HOST_HEARTBEAT_PERIOD", "CONSUMER_TIMEOUT_MS",
                      "TPDO_EVENT_TIMER_MS", "NOTIFIER_CYCLE", "QUICK_STOP_WAIT")
+    IDENTITY_FIELDS = ("vendor", "product", "revision", "serial")  # 0x1018 sub-indices 1-4
 
     def __init__(self, joints: Sequence[JointSpec], *, bus: can.BusABC | None = None,
                  eds_path: EdsSource = None, now: Callable[[], float] = time.monotonic,
                  timeouts: Mapping[str, float] | None = None, host_heartbeat: str = "thread",
                  **bus_kwargs: Any) -> None:
+        """Raises:
+            Cia402ConfigError: an unknown timeout, heartbeat kind, or joints without distinct
+                names and node ids (or one on the host's id).
+            Cia402DictionaryError: a node's EDS/DCF file cannot be read or lacks a mandatory object.
+        """
         for name, value in (timeouts or {}).items():
             if name not in self.TIMEOUT_NAMES:
                 raise Cia402ConfigError(None, f"unknown timeout {name!r}; have {list(self.TIMEOUT_NAMES)}")
             setattr(self, name, value)  # instance attributes shadow the class defaults
         if host_heartbeat not in ("thread", "manual"):
             raise Cia402ConfigError(None, f"host_heartbeat must be 'thread' or 'manual', got {host_heartbeat!r}")
-        self._manual_heartbeat = host_heartbeat == "manual"
-        self._next_beat: float | None = None
-        # Heartbeats are supervised on `now`: wall time on a bus, simulated time when the
-        # drives are emulated in step with a simulation.
-        self._now = now
+        self.timing = Timing.of(self)
         ids = [j.node_id for j in joints]
         names = [j.name for j in joints]
         if not joints or len(set(ids)) != len(ids) or len(set(names)) != len(names):
@@ -247,36 +230,62 @@ class Cia402Client:
             else:
                 od = object_dictionary(j.node_id)
             self.plans[j.node_id] = plan(j.node_id, od)
-            node = canopen.BaseNode402(j.node_id, od)
-            node.sdo.RESPONSE_TIMEOUT = self.SDO_TIMEOUT  # instance override, canopen untouched
-            node.sdo.MAX_RETRIES = 1  # retries are ours, so they are counted
-            self.nodes[j.node_id] = node
-        self.uses_pdo = {n: False for n in self.nodes}
-        self.sdo_retries = {n: 0 for n in self.nodes}
-        self.frame_errors = 0
-        self.error_log: RecentLog[Cia402Error] = RecentLog()  # .total counts every one
-        self._lock = threading.Lock()
-        self._pending: list[Cia402Error] = []
-        self._last_heartbeat: dict[int, float] = {}
-        self._nmt_state: dict[int, int] = {}
-        self._supervised: set[int] = set()
-        self._bootup = {n: threading.Event() for n in self.nodes}
-        self._tpdo_lengths: dict[int, int] = {}
-        self._host_heartbeat: Any = None
-        self._guard_tasks: list[Any] = []
-        self._last_sync: float | None = None
+            self.nodes[j.node_id] = canopen.BaseNode402(j.node_id, od)
         self._connected = False
-        self._handshakes: dict[int, SetpointHandshake] = {}  # by node id, while bit 4 is up
-        # Waits sleep on this until a frame is heard (`_heard`) rather than polling a clock.
-        self._news = threading.Condition()
-        self._frames_heard = 0
+        manual = host_heartbeat == "manual"
+        t = self.timing
+        self.sdo = SdoAccess(self.nodes, self.eds_files, t.SDO_TIMEOUT, t.SDO_ATTEMPTS)
+        # Heartbeats are supervised on `now`: wall time on a bus, simulated time when the
+        # drives are emulated in step with a simulation.
+        self.supervision = Supervision(self.network, self.nodes, self.plans, self.sdo, t, now, manual,
+                                       lambda: self._connected)
+        self.pdo = PdoLink(self.network, self.nodes, self.plans, self.sdo, t,
+                           lambda: self.supervision.supervised, lambda: self._connected, manual)
+        self.news = FrameNews()  # waits sleep on this until a frame is heard
+        self.waiter = waiter = Waiter(self.news, self.supervision.check, self.pdo.look_period, t.POLL_INTERVAL)
+        self.setpoints = Setpoints(self.pdo, waiter, t, self.supervision.report, self.supervision.check)
+        self.drives = DriveControl(self.sdo, self.pdo, waiter, self.setpoints, self.supervision,
+                                   self.plans, t)
+
+    # -- what the parts count, as the client's users read it --------------------------------------
+
+    @property
+    def uses_pdo(self) -> dict[int, bool]:
+        """By node id: whether controlword, target, statusword and position travel by PDO."""
+        return self.pdo.uses_pdo
+
+    @property
+    def sdo_retries(self) -> dict[int, int]:
+        """By node id: SDO transfers tried again after a missing or malformed reply."""
+        return self.sdo.retries
+
+    @property
+    def frame_errors(self) -> int:
+        """Received frames screened out as malformed."""
+        return self.supervision.frame_errors
+
+    @property
+    def error_log(self) -> RecentLog[Cia402Error]:
+        """The errors the drives reported (``.total`` counts every one)."""
+        return self.supervision.error_log
+
+    @property
+    def negotiated(self) -> dict[int, dict[str, str]]:
+        """By node id: what bring-up chose because of what the drive's dictionary has."""
+        return {nid: dict(p.notes) for nid, p in self.plans.items()}
 
     # -- lifecycle ---------------------------------------------------------------------------
 
     def connect(self) -> Cia402Client:
+        """Join the bus (python-can opens it from ``bus_kwargs`` unless given one) and start
+        the host's heartbeat.
+
+        Raises:
+            can.CanError, OSError: the bus cannot be opened.
+        """
         for nid, node in self.nodes.items():  # keyed by the node id each node was made with
             self.network.add_node(node)
-            node.emcy.add_callback(functools.partial(self._on_emcy, nid))
+            node.emcy.add_callback(functools.partial(self.supervision.on_emcy, nid))
         if self._own_bus:
             self.network.connect(**self._bus_kwargs)
         else:
@@ -291,10 +300,14 @@ class Cia402Client:
 
     def now(self) -> float:
         """The clock heartbeats are supervised (and, when manual, produced) on."""
-        return self._now()
+        return self.supervision.now()
 
     def start(self) -> Cia402Client:
-        """Connect and bring every drive to OPERATION ENABLED in profile position mode."""
+        """Connect and bring every drive to OPERATION ENABLED in profile position mode.
+
+        Raises:
+            Cia402Error: as ``bring_up``, for the first drive that fails.
+        """
         if not self._connected:
             self.connect()
         for joint in self._by_id.values():
@@ -304,16 +317,23 @@ class Cia402Client:
     def bring_up(self, name: str, *, enable: bool = True) -> None:
         """What `start()` does for one drive: NMT reset and start, heartbeats, 0x607D, profile,
         PDOs, profile position mode, then OPERATION ENABLED, or, with ``enable=False``, the
-        power stage left off (positions readable)."""
+        power stage left off (positions readable).
+
+        Raises:
+            Cia402ConfigError: no such joint, or the drive has no profile position mode.
+            Cia402TimeoutError: no boot-up, state or mode change in time.
+            Cia402SdoError, Cia402SdoTimeoutError: a mandatory write failed.
+        """
         joint = self._joint(name)
         self._bring_up(joint, enable=enable)
         if not enable:
-            self._seed_pdo_values(joint.node_id)
+            self.pdo.seed(joint.node_id)
 
     def close(self) -> None:
+        """Silence the host and leave the bus (shut down only if the client opened it)."""
         self.stop_host_heartbeat()
-        self._supervised.clear()
-        self._handshakes.clear()
+        self.supervision.supervised.clear()
+        self.setpoints.clear()
         if not self._connected:
             return
         self._connected = False
@@ -331,71 +351,13 @@ class Cia402Client:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    @property
-    def negotiated(self) -> dict[int, dict[str, str]]:
-        """By node id: what bring-up chose because of what the drive's dictionary has."""
-        return {nid: dict(p.notes) for nid, p in self.plans.items()}
-
-    def _guarded(self) -> list[int]:
-        return [nid for nid in self._supervised if self.plans[nid].supervision == "guarding"]
-
-    def start_host_heartbeat(self) -> None:
-        if self._manual_heartbeat:
-            if self._next_beat is None:
-                self._next_beat = self._now()
-        elif self._host_heartbeat is None:
-            self._host_heartbeat = self.network.send_periodic(
-                codec.HEARTBEAT_BASE + self.HOST_NODE_ID, bytes([codec.NMT_OPERATIONAL]),
-                self.HOST_HEARTBEAT_PERIOD)
-
-    def _start_guarding(self, nid: int) -> None:
-        """Guard requests (remote frames) to a guarded drive, as often as our heartbeat; its
-        replies are supervised as heartbeats are, and they keep its life guarding content."""
-        if not self._manual_heartbeat:
-            self._guard_tasks.append(self.network.send_periodic(
-                codec.HEARTBEAT_BASE + nid, b"", self.HOST_HEARTBEAT_PERIOD, remote=True))
-
-    def stop_host_heartbeat(self) -> None:
-        """Silence the host (the drives' heartbeat consumers and life guarding then fault them)."""
-        self._next_beat = None
-        for task in [self._host_heartbeat, *self._guard_tasks]:
-            if task is not None:
-                task.stop()
-        self._host_heartbeat, self._guard_tasks = None, []
-
-    def beat(self) -> None:
-        """With ``host_heartbeat="manual"``: send the host's heartbeat and the guard requests
-        of guarded drives, if due on `now`."""
-        now = self._now()
-        if self._connected and self._next_beat is not None and now >= self._next_beat:
-            self.network.send_message(codec.HEARTBEAT_BASE + self.HOST_NODE_ID,
-                                      bytes([codec.NMT_OPERATIONAL]))
-            for nid in sorted(self._guarded()):
-                self.network.send_message(codec.HEARTBEAT_BASE + nid, b"", remote=True)
-            self._next_beat = now + self.HOST_HEARTBEAT_PERIOD
-
-    def _sync_nodes(self) -> bool:
-        return any(self.uses_pdo[n] and self.plans[n].tpdo_sync for n in self._supervised)
-
-    def sync(self) -> None:
-        """A SYNC, for drives whose TPDO1 is SYNC-triggered (none: nothing is sent). A caller
-        stepping simulated time sends one per step, once the drives have sampled."""
-        if self._connected and self._sync_nodes():
-            self.network.send_message(SYNC_COB_ID, b"")
-            self._last_sync = time.monotonic()
-
-    def _sync_if_stale(self, nid: int) -> None:
-        if self.uses_pdo[nid] and self.plans[nid].tpdo_sync and not self._manual_heartbeat and (
-                self._last_sync is None or time.monotonic() - self._last_sync > self.SYNC_PERIOD):
-            self.sync()
-
     def _bring_up(self, joint: JointSpec, enable: bool = True) -> None:
         """NMT, heartbeats, 0x607D, profile, PDOs, OPERATIONAL, profile position mode, and
         (unless `enable` is false, to leave the power stage off) OPERATION ENABLED."""
         nid = joint.node_id
-        self._supervised.discard(nid)
-        self._reset_communication(nid)
-        self._configure_supervision(nid)
+        self.setpoints.forget(nid)
+        self.supervision.reset_communication(nid)
+        self.supervision.configure(nid)
         low, high = joint.limits_counts
         accel = joint.scaling.speed_to_counts(joint.max_accel_rad_s2)
         for index, sub, value, what in (
@@ -405,32 +367,15 @@ class Cia402Client:
                 (0x6083, 0, accel, "profile acceleration"), (0x6084, 0, accel, "profile deceleration"),
                 (0x605A, 0, QUICK_STOP_STAY, "quick stop option code")):
             self._write_optional(nid, index, sub, value, what)
-        self._map_pdos(nid)
+        self.pdo.map(nid)
         self.nodes[nid].nmt.state = "OPERATIONAL"
-        self._last_heartbeat[nid] = self._now()
-        if self.plans[nid].supervision != "none":
-            self._supervised.add(nid)
-            if self.plans[nid].supervision == "guarding":
-                self._start_guarding(nid)
-        self._set_profile_position(nid)
+        self.supervision.start(nid)
+        self.drives.set_profile_position(nid)
         if not enable:
             return
-        self._enable(nid)
+        self.drives.enable(nid)
         if not joint.commanded and joint.hold_rad is not None:
-            self._setpoint(nid, joint.scaling.to_counts(joint.hold_rad))
-
-    def _configure_supervision(self, nid: int) -> None:
-        """Heartbeat both ways where the drive has 0x1017 (and 0x1016), else node guarding:
-        the drive answers our guard requests and guards its life on them."""
-        drive = self.plans[nid]
-        if drive.supervision == "heartbeat":
-            self._write(nid, 0x1017, 0, self.DRIVE_HEARTBEAT_MS)
-            if drive.consumer:
-                self._write(nid, 0x1016, 1, self.HOST_NODE_ID << 16 | self.CONSUMER_TIMEOUT_MS)
-        elif drive.supervision == "guarding":
-            guard_ms = max(1, round(self.HOST_HEARTBEAT_PERIOD * 1000))
-            self._write(nid, 0x100C, 0, guard_ms)
-            self._write(nid, 0x100D, 0, max(2, math.ceil(self.CONSUMER_TIMEOUT_MS / guard_ms)))
+            self.setpoints.blocking(nid, joint.scaling.to_counts(joint.hold_rad))
 
     def _write_optional(self, nid: int, index: int, sub: int, value: int, what: str) -> None:
         """An object bring-up sets where the drive has it; one the drive refuses to take is
@@ -445,447 +390,115 @@ class Cia402Client:
                                              f"range [{var.min}, {var.max}]")
             return
         try:
-            self._write(nid, index, sub, value)
+            self.sdo.write(nid, index, sub, value)
         except Cia402SdoTimeoutError:
             raise
         except Cia402SdoError as exc:
             drive.notes[f"0x{index:04X}"] = f"{what} not set: refused ({exc.what})"
 
-    def _reset_communication(self, nid: int) -> None:
-        self._handshakes.pop(nid, None)
-        self._bootup[nid].clear()
-        self.nodes[nid].nmt.send_command(codec.NMT_RESET_COMMUNICATION)
-        if not self._bootup[nid].wait(self.BOOTUP_TIMEOUT):
-            raise Cia402TimeoutError(nid, "no boot-up message after NMT reset communication")
+    # -- supervision ---------------------------------------------------------------------------
 
-    def _map_pdos(self, nid: int) -> None:
-        """RPDO1 = controlword + target, TPDO1 = statusword + position, as the plan allows:
-        mapped by us the CiA 301 way (disable, map, enable) one counted SDO write at a time,
-        or the drive's fixed mapping used as it is; TPDO1 event-driven, or SYNC-triggered
-        (transmission type 1) where there is no event timer. Where PDOs cannot carry both
-        directions, or the drive refuses, both go over SDO and both PDOs are disabled in the
-        drive, so it never acts on an RPDO while we read it by SDO."""
-        drive = self.plans[nid]
-        if drive.pdo == "sdo":
-            self._use_sdo(nid)
-            return
-        node = self.nodes[nid]
-        layout = ((node.rpdo[1], 0x1400, codec.RPDO1_BASE, "rpdo", (0x6040, 0x607A)),
-                  (node.tpdo[1], 0x1800, codec.TPDO1_BASE, "tpdo", (0x6041, 0x6064)))
-        try:
-            for pdo, comm, base, name, indices in layout:
-                self._configure_pdo(nid, pdo, comm, base, drive.fixed_maps.get(name),
-                                    [(i, 0) for i in indices], name == "tpdo")
-        except Cia402SdoTimeoutError:
-            raise
-        except Cia402SdoError as exc:
-            logger.warning("%s; using SDO for controlword, statusword and positions", exc)
-            drive.notes["pdo"] = (f"SDO only, both directions (the drive refused: {exc.what}); "
-                                  "PDO1 disabled in the drive")
-            self._use_sdo(nid)
-            return
-        node.setup_pdos(upload=False)  # subscribes; BaseNode402 caches the TPDO's statusword
-        tpdo = node.tpdo[1]
-        self._tpdo_lengths[tpdo.cob_id] = len(tpdo.data)
-        self.uses_pdo[nid] = True
+    def start_host_heartbeat(self) -> None:
+        """The host's heartbeat (python-can's periodic sender, or due for ``beat()``)."""
+        self.supervision.start_host_heartbeat()
 
-    def _configure_pdo(self, nid: int, pdo: Any, comm: int, base: int,
-                       fixed: list[tuple[int, int]] | None, ours: list[tuple[int, int]],
-                       transmit: bool) -> None:
-        pdo.clear()
-        for index, sub in fixed or ours:
-            pdo.add_variable(index, sub)
-        sync = transmit and self.plans[nid].tpdo_sync
-        pdo.cob_id, pdo.trans_type, pdo.enabled = base + nid, 1 if sync else 255, True
-        self._write(nid, comm, 1, pdo.cob_id | codec.PDO_COB_ID_INVALID)
-        if self.plans[nid].can_write(comm, 2):
-            self._write(nid, comm, 2, pdo.trans_type)
-        if transmit and not sync:
-            pdo.event_timer = self.TPDO_EVENT_TIMER_MS
-            self._write(nid, comm, 5, pdo.event_timer)
-        if fixed is None:
-            mapping = comm + 0x200
-            self._write(nid, mapping, 0, 0)
-            for sub, var in enumerate(pdo.map, start=1):
-                self._write(nid, mapping, sub, var.index << 16 | var.subindex << 8 | var.length)
-            self._write(nid, mapping, 0, len(pdo.map))
-        self._write(nid, comm, 1, pdo.cob_id)
+    def stop_host_heartbeat(self) -> None:
+        """Silence the host (the drives' heartbeat consumers and life guarding then fault them)."""
+        self.supervision.stop_host_heartbeat()
 
-    def _use_sdo(self, nid: int) -> None:
-        """Both directions over SDO, and both PDOs disabled in the drive (best effort: a drive
-        that refuses even that never had them enabled by us)."""
-        node = self.nodes[nid]
-        node.rpdo[1].enabled = node.tpdo[1].enabled = False
-        self.uses_pdo[nid] = False
-        for comm, base in ((0x1400, codec.RPDO1_BASE), (0x1800, codec.TPDO1_BASE)):
-            if self.plans[nid].can_write(comm, 1):
-                try:
-                    self._write(nid, comm, 1, (base + nid) | codec.PDO_COB_ID_INVALID)
-                except Cia402SdoTimeoutError:
-                    raise
-                except Cia402SdoError as exc:
-                    logger.warning("%s; PDO left as the drive has it", exc)
+    def beat(self) -> None:
+        """With ``host_heartbeat="manual"``: send the host's heartbeat and the guard requests
+        of guarded drives, if due on `now`.
 
-    def _set_profile_position(self, nid: int) -> None:
-        if self.plans[nid].has_modes_object and not self._read(nid, 0x6502) & 0x01:
-            raise Cia402ConfigError(nid, "0x6502 supported drive modes: profile position (bit 0) "
-                                         "is not among them")
-        self._set_mode(nid, MODE_PROFILE_POSITION, "profile position")
+        Raises:
+            can.CanError: the frame could not be sent.
+        """
+        self.supervision.beat()
 
-    def _set_mode(self, nid: int, mode: int, what: str) -> None:
-        self._write(nid, 0x6060, 0, mode)
-        self._wait(nid, lambda: self._read(nid, 0x6061) == mode,
-                   self.STATE_TIMEOUT, f"{what} mode ({mode}) in 0x6061", over_sdo=True)
+    def sync(self) -> None:
+        """A SYNC, for drives whose TPDO1 is SYNC-triggered (none: nothing is sent). A caller
+        stepping simulated time sends one per step, once the drives have sampled.
 
-    def homes_in_device(self, name: str) -> bool:
-        """Whether the drive can home on its current position: 0x607C, 0x6098 and homing mode
-        (bit 5 of 0x6502, where the drive has that object)."""
-        nid = self._joint(name).node_id
-        drive = self.plans[nid]
-        return drive.homing and (not drive.has_modes_object or bool(self._read(nid, 0x6502) & 0x20))
-
-    def home_here(self, name: str, home_counts: int) -> int:
-        """Homing on the current position (mode 6): the joint, standing where it is, will read
-        ``home_counts`` (written to 0x607C). Starts and ends with the power stage off and the
-        drive back in profile position mode; returns the position actual read afterwards."""
-        nid = self._joint(name).node_id
-        self._drive_to(nid, State.SWITCH_ON_DISABLED)
-        self._write(nid, 0x607C, 0, home_counts)
-        self._write_homing_method(nid)
-        self._set_mode(nid, MODE_HOMING, "homing")
-        try:
-            self._drive_to(nid, State.OPERATION_ENABLED)
-            self._write_controlword(nid, CW_ENABLED | CW_NEW_SETPOINT)  # bit 4: start homing
-            self._wait(nid, lambda: bool(self._statusword(nid) & SW_HOMING_ATTAINED),
-                       self.STATE_TIMEOUT, "homing attained (statusword bit 12)")
-            self._write_controlword(nid, CW_ENABLED)
-        finally:
-            self._drive_to(nid, State.SWITCH_ON_DISABLED)
-            self._set_profile_position(nid)
-        self._seed_pdo_values(nid)
-        return self._read(nid, 0x6064)
-
-    def rezero(self, name: str, zero_offset_counts: int) -> JointSpec:
-        """The joint's zero moved to ``zero_offset_counts`` (homing through the calibration file,
-        for a drive that has no home offset): from now on its angles are read and commanded
-        with it, and its software limits 0x607D, written in counts, are written again."""
-        joint = self._joint(name)
-        scaling = dataclasses.replace(joint.scaling, zero_offset_counts=int(zero_offset_counts))
-        joint = self.joints[name] = dataclasses.replace(joint, scaling=scaling)
-        low, high = joint.limits_counts
-        self._write_optional(joint.node_id, 0x607D, 1, low, "software position limit min")
-        self._write_optional(joint.node_id, 0x607D, 2, high, "software position limit max")
-        return joint
-
-    def _write_homing_method(self, nid: int) -> None:
-        for method in HOMING_METHODS:
-            try:
-                self._write(nid, 0x6098, 0, method)
-                return
-            except Cia402SdoTimeoutError:
-                raise
-            except Cia402SdoError:
-                continue  # an edition of CiA 402 that numbers it the other way
-        raise Cia402ConfigError(nid, f"0x6098 homing method: the drive takes neither of "
-                                     f"{list(HOMING_METHODS)} (homing on the current position)")
-
-    # -- supervision -------------------------------------------------------------------------
+        Raises:
+            can.CanError: the frame could not be sent.
+        """
+        self.pdo.sync()
 
     def sends(self, can_id: int) -> bool:
-        """Whether ``can_id`` is one the host itself sends: NMT, its heartbeat, SDO requests
-        and RPDOs to its nodes. Such a frame received is our own echo (python-can's
-        udp_multicast delivers every frame to its sender too); canopen must not take an
-        RPDO echo for a received PDO, or it calls the PDO periodic and stops sending it."""
-        if can_id in (codec.NMT_COB_ID, codec.HEARTBEAT_BASE + self.HOST_NODE_ID):
-            return True
-        base, nid = can_id & 0x780, codec.node_of(can_id)
-        return nid in self.nodes and base in (0x200, 0x300, 0x400, 0x500, codec.SDO_RX_BASE)
+        """Whether ``can_id`` is one the host itself sends (NMT, its heartbeat, SDO requests,
+        RPDOs): received, it is our own echo."""
+        return self.supervision.sends(can_id)
 
     def _screen(self, can_id: int, data: bytes) -> None:
-        if can_id == codec.NMT_COB_ID:
-            codec.decode_nmt(data)
-            return
-        base, nid = can_id & 0x780, codec.node_of(can_id)
-        if can_id in self._tpdo_lengths:
-            if len(data) != self._tpdo_lengths[can_id]:
-                raise Cia402FrameError(nid, f"TPDO 0x{can_id:03X} carries {len(data)} bytes, "
-                                            f"mapped {self._tpdo_lengths[can_id]}")
-        elif nid not in self.nodes:
-            return
-        elif base == codec.HEARTBEAT_BASE:
-            self._on_heartbeat(nid, codec.decode_heartbeat(nid, data))
-        elif base == codec.EMCY_BASE:
-            codec.decode_emcy(nid, data)
-        elif base == codec.SDO_TX_BASE:
-            codec.check_sdo_length(nid, data)
-
-    def _on_heartbeat(self, nid: int, state: int) -> None:
-        self._last_heartbeat[nid] = self._now()
-        previous = self._nmt_state.get(nid)
-        self._nmt_state[nid] = state
-        if state == codec.NMT_BOOTUP:
-            self._bootup[nid].set()
-        # Only a change away from a reported OPERATIONAL counts: a PRE-OPERATIONAL heartbeat
-        # already in flight when the start command went out is not news.
-        if nid in self._supervised and previous == codec.NMT_OPERATIONAL \
-                and state != codec.NMT_OPERATIONAL:
-            name = {0: "boot-up", 4: "STOPPED", 0x7F: "PRE-OPERATIONAL"}[state]
-            self._report(Cia402HeartbeatError(nid, f"left OPERATIONAL: heartbeat says {name}"))
-
-    def _on_emcy(self, nid: int, entry: EmcyError) -> None:
-        if entry.code & 0xFF00 == 0:
-            return  # "error reset": the drive's own all-clear
-        self._report(Cia402EmcyError(nid, entry.code, entry.register, entry.get_desc()))
-
-    def _report(self, error: Cia402Error) -> None:
-        with self._lock:
-            self._pending.append(error)
-            self.error_log.append(error)
-
-    def _count_frame_error(self, error: Cia402FrameError) -> None:
-        # Transient: counted, never fatal; a drive that keeps sending garbage will miss its
-        # heartbeat or set-point deadlines and fail loudly there.
-        with self._lock:
-            self.frame_errors += 1
+        if not self.pdo.screen(can_id, data):
+            self.supervision.screen(can_id, data)
 
     def check(self) -> None:
-        """Raise the oldest unreported error (EMCY, NMT change) or a heartbeat loss."""
-        with self._lock:
-            if self._pending:
-                raise self._pending.pop(0)
-        now = self._now()
-        for nid in sorted(self._supervised):
-            age = now - self._last_heartbeat.get(nid, now)
-            if age > self.HEARTBEAT_TIMEOUT:
-                raise Cia402HeartbeatError(
-                    nid, f"no heartbeat for {age:.2f} s (tolerated {self.HEARTBEAT_TIMEOUT} s)")
+        """Raise the oldest unreported error (EMCY, NMT change) or a heartbeat loss.
 
-    def _acknowledge(self, nid: int) -> None:
-        with self._lock:
-            self._pending = [e for e in self._pending if e.node_id != nid]
-
-    # -- SDO and PDO access ------------------------------------------------------------------
-
-    def _sdo(self, nid: int, what: str, action: Callable[[], T]) -> T:
-        last: Exception | None = None
-        for _ in range(self.SDO_ATTEMPTS):
-            try:
-                return action()
-            except SdoAbortedError as exc:
-                raise Cia402SdoError(nid, f"{what}: drive aborted ({exc})", exc.code) from None
-            except (SdoCommunicationError, struct.error, ObjectDictionaryError) as exc:
-                # struct.error, ObjectDictionaryError: a reply of the wrong shape or size for
-                # the object (a stale, delayed one, or a corrupted frame); retry.
-                last = exc
-                self.sdo_retries[nid] += 1
-            except can.CanError as exc:
-                raise Cia402SdoError(nid, f"{what}: CAN send failed ({exc})") from None
-        raise Cia402SdoTimeoutError(nid, f"{what}: no SDO reply in {self.SDO_ATTEMPTS} attempts "
-                                         f"({last})")
-
-    def _variable(self, nid: int, index: int, subindex: int) -> canopen.sdo.SdoVariable:
-        try:
-            return sdo_variable(self.nodes[nid].sdo, index, subindex)
-        except KeyError:
-            where = self.eds_files.get(nid, "ours")
-            raise Cia402SdoError(nid, f"0x{index:04X}:{subindex} is not in the drive's object "
-                                      f"dictionary ({where})", 0x06020000) from None
-
-    def _read(self, nid: int, index: int, subindex: int = 0) -> int:
-        var = self._variable(nid, index, subindex)
-        return int(self._sdo(nid, f"read 0x{index:04X}:{subindex}", lambda: var.raw))
-
-    def _write(self, nid: int, index: int, subindex: int, value: int) -> None:
-        var = self._variable(nid, index, subindex)
-
-        def write() -> None:
-            var.raw = value
-        self._sdo(nid, f"write 0x{index:04X}:{subindex}", write)
-
-    def _statusword(self, nid: int) -> int:
-        self._sync_if_stale(nid)
-        if self.uses_pdo[nid]:
-            return int(self.nodes[nid].tpdo_values[0x6041])
-        return self._read(nid, 0x6041)
-
-    def _position_counts(self, nid: int) -> int:
-        if self.uses_pdo[nid]:
-            return int(self.nodes[nid].tpdo_values[0x6064])
-        return self._read(nid, 0x6064)
-
-    def _write_controlword(self, nid: int, word: int) -> None:
-        if not self.uses_pdo[nid]:
-            self._write(nid, 0x6040, 0, word)
-            return
-        try:
-            self.nodes[nid].controlword = word  # BaseNode402 sends the RPDO
-            if self.plans[nid].tpdo_sync:
-                self.sync()  # the drive's answer to it leaves on the next SYNC: this one
-        except can.CanError as exc:
-            raise Cia402Error(nid, f"controlword not sent: {exc}") from None
-
-    def _stage_target(self, nid: int, counts: int) -> None:
-        """Target for the next set-point; over PDO it leaves with the next controlword."""
-        if self.uses_pdo[nid]:
-            # canopen annotates rpdo_pointers as Dict[int, PdoMap], but it stores the mapped
-            # PdoVariable objects there (BaseNode402._init_rpdo_pointers), which have `raw`.
-            self.nodes[nid].rpdo_pointers[0x607A].raw = counts  # type: ignore[attr-defined]
-        else:
-            self._write(nid, 0x607A, 0, counts)
-
-    def _seed_pdo_values(self, nid: int) -> None:
-        # Until the first TPDO arrives BaseNode402 holds zeros; one SDO read each sets them.
-        if self.uses_pdo[nid]:
-            node = self.nodes[nid]
-            node.tpdo_values[0x6041] = self._read(nid, 0x6041)
-            node.tpdo_values[0x6064] = self._read(nid, 0x6064)
-
-    # -- state machine -----------------------------------------------------------------------
-
-    def _wait(self, nid: int, done: Callable[[], bool], timeout: float, what: str,
-              over_sdo: bool = False) -> None:
-        """Until ``done()``, looking again whenever a frame is heard; ``over_sdo``: done reads
-        over SDO, so no frame announces its answer and it is polled (``POLL_INTERVAL``)."""
-        deadline = time.monotonic() + timeout
-        look = self.POLL_INTERVAL if over_sdo else self._look_period([nid])
-        while True:
-            heard = self._frames_heard  # before looking: a reply landing meanwhile still wakes us
-            self.check()
-            if done():
-                return
-            now = time.monotonic()
-            if now > deadline:
-                raise Cia402TimeoutError(nid, f"no {what} within {timeout} s")
-            self._until_news(heard, min(look, deadline - now))
-
-    def _look_period(self, nids: Iterable[int]) -> float:
-        """How long a wait on these drives' statuswords may sleep when no frame wakes it."""
-        if all(self.uses_pdo[n] and not self.plans[n].tpdo_sync for n in nids):
-            return max(self.POLL_INTERVAL, self.PDO_WAIT_LOOK)
-        # Read over SDO, nothing would wake it; SYNC-triggered, its TPDO comes only when a
-        # look finds the last SYNC stale and sends another (`_sync_if_stale`).
-        return self.POLL_INTERVAL
-
-    def _heard(self, can_id: int) -> None:
-        """A received frame has been decoded: wake the waits. SDO replies do not count: a wait
-        that reads over SDO has its reply in hand already, and would spin on its own replies."""
-        if can_id & 0x780 == codec.SDO_TX_BASE:
-            return
-        with self._news:
-            self._frames_heard += 1
-            self._news.notify_all()
-
-    def _until_news(self, heard: int, timeout: float) -> None:
-        """Until a frame has been heard since the count was ``heard``, at most ``timeout``.
-
-        The timeout is what is left of polling, for what no frame announces: a statusword
-        read over SDO, a SYNC due again, a heartbeat missed on the clock."""
-        with self._news:
-            self._news.wait_for(lambda: self._frames_heard != heard, timeout)
-
-    def state(self, name: str) -> State | None:
-        self.check()
-        return state_from_statusword(self._statusword(self._joint(name).node_id))
-
-    def _drive_to(self, nid: int, target: State) -> None:
-        # Every controlword written here has bit 4 down: a handshake in flight is over.
-        self._handshakes.pop(nid, None)
-        deadline = time.monotonic() + self.STATE_TIMEOUT
-        while True:
-            heard = self._frames_heard
-            self.check()
-            state = state_from_statusword(self._statusword(nid))
-            if state == target:
-                return
-            if time.monotonic() > deadline:
-                raise Cia402TimeoutError(nid, f"did not reach {target.value}; it is in "
-                                              f"{state.value if state else 'no known state'}")
-            if state is None or state in AUTOMATIC:
-                self._until_news(heard, self._look_period([nid]))  # the drive moves on by itself
-                continue
-            command = next_command(state, target)
-            if command is None:
-                raise Cia402StateError(nid, f"no transition leads from {state.value} to "
-                                            f"{target.value}")
-            if command == Command.FAULT_RESET:
-                self._write_controlword(nid, 0)  # bit 7 must rise, so it is lowered first
-                self._acknowledge(nid)
-            self._write_controlword(nid, CONTROLWORD[command])
-            left = max(0.0, deadline - time.monotonic())
-            def changed(was: State = state) -> bool:
-                return state_from_statusword(self._statusword(nid)) != was
-            try:
-                self._wait(nid, changed, left, f"change from {state.value}")
-            except Cia402TimeoutError:
-                continue  # reported with the full story at the top of the loop
-
-    def _enable(self, nid: int) -> None:
-        self._seed_pdo_values(nid)
-        # Whatever is in the target slot travels with every controlword over PDO, but only a
-        # rising bit 4 makes it a set-point, and none goes with these. It is where the joint
-        # stands, as it stands: the one value that cannot move the joint, even a joint that
-        # overshot a limit by a count (limits are refused or clipped above, not here).
-        self._stage_target(nid, self._position_counts(nid))
-        self._drive_to(nid, State.OPERATION_ENABLED)
-
-    def enable(self, names: Iterable[str] | None = None) -> None:
-        """To OPERATION ENABLED (from FAULT via fault reset, from QUICK STOP ACTIVE directly)."""
-        for nid in self._ids(names):
-            self._enable(nid)
-
-    def fault_reset(self, names: Iterable[str] | None = None) -> None:
-        """Clear a FAULT (to SWITCH ON DISABLED) and forget its pending errors."""
-        for nid in self._ids(names):
-            self._acknowledge(nid)
-            if state_from_statusword(self._statusword(nid)) in (State.FAULT,
-                                                                 State.FAULT_REACTION_ACTIVE):
-                self._drive_to(nid, State.SWITCH_ON_DISABLED)
-
-    def disable(self, names: Iterable[str] | None = None) -> None:
-        """Power stages off: to SWITCH ON DISABLED."""
-        for nid in self._ids(names):
-            self._drive_to(nid, State.SWITCH_ON_DISABLED)
+        Raises:
+            Cia402Error: what a drive reported, or Cia402HeartbeatError for a silent one.
+        """
+        self.supervision.check()
 
     def heard_from(self, name: str) -> bool:
-        """Whether the drive's heartbeat is within ``HEARTBEAT_TIMEOUT`` (or not yet supervised)."""
-        nid = self._joint(name).node_id
-        now = self._now()
-        return now - self._last_heartbeat.get(nid, now) <= self.HEARTBEAT_TIMEOUT
+        """Whether the drive's heartbeat is within ``HEARTBEAT_TIMEOUT`` (or not yet supervised).
+
+        Raises:
+            Cia402ConfigError: no such joint.
+        """
+        return self.supervision.heard_from(self._joint(name).node_id)
+
+    # -- the 402 state machine -------------------------------------------------------------------
+
+    def state(self, name: str) -> State | None:
+        """The drive's 402 state now (None: a statusword of no known state).
+
+        Raises:
+            Cia402ConfigError: no such joint; Cia402Error: as ``check``, or the read failed.
+        """
+        self.check()
+        return self.drives.state(self._joint(name).node_id)
+
+    def enable(self, names: Iterable[str] | None = None) -> None:
+        """To OPERATION ENABLED (from FAULT via fault reset, from QUICK STOP ACTIVE directly).
+
+        Raises:
+            Cia402TimeoutError, Cia402StateError: a drive did not get there.
+        """
+        for nid in self._ids(names):
+            self.drives.enable(nid)
+
+    def fault_reset(self, names: Iterable[str] | None = None) -> None:
+        """Clear a FAULT (to SWITCH ON DISABLED) and forget its pending errors.
+
+        Raises:
+            Cia402TimeoutError: a drive stayed in FAULT.
+        """
+        for nid in self._ids(names):
+            self.drives.fault_reset(nid)
+
+    def disable(self, names: Iterable[str] | None = None) -> None:
+        """Power stages off: to SWITCH ON DISABLED.
+
+        Raises:
+            Cia402TimeoutError, Cia402StateError: a drive did not get there.
+        """
+        for nid in self._ids(names):
+            self.drives.drive_to(nid, State.SWITCH_ON_DISABLED)
 
     def quick_stop_all(self) -> None:
         """The emergency path, which never raises: quick stop to every drive, then wait at most
         ``QUICK_STOP_WAIT`` until every drive still heard from reports it is stopping or off."""
-        self._handshakes.clear()  # the quick-stop controlword has bit 4 down
-        for nid in self.nodes:
-            try:
-                self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
-            except (Cia402Error, can.CanError, OSError):
-                pass
-        stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT,
-                   State.FAULT_REACTION_ACTIVE)
-        alive = [j.node_id for j in self.joints.values() if self.heard_from(j.name)]
-        deadline = time.monotonic() + min(self.QUICK_STOP_WAIT, self.STATE_TIMEOUT)
-        look = self._look_period(alive)
-        while (left := deadline - time.monotonic()) > 0:
-            heard = self._frames_heard
-            try:
-                if all(state_from_statusword(self._statusword(n)) in stopped for n in alive):
-                    return
-            except (Cia402Error, can.CanError, OSError):
-                return
-            self._until_news(heard, min(look, left))
+        self.drives.quick_stop_all(list(self._by_id))
 
     def quick_stop(self, names: Iterable[str] | None = None) -> None:
-        """Quick stop every named drive first, then wait for each to be stopping or off."""
-        ids = self._ids(names)
-        for nid in ids:
-            self._handshakes.pop(nid, None)
-            self._write_controlword(nid, CONTROLWORD[Command.QUICK_STOP])
-        stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT)
-        for nid in ids:
-            def is_stopped(n: int = nid) -> bool:
-                return state_from_statusword(self._statusword(n)) in stopped
-            self._wait(nid, is_stopped, self.STATE_TIMEOUT, "quick stop")
+        """Quick stop every named drive first, then wait for each to be stopping or off.
+
+        Raises:
+            Cia402TimeoutError: a drive did not report the stop in time.
+        """
+        self.drives.quick_stop(self._ids(names))
 
     # -- motion ------------------------------------------------------------------------------
 
@@ -901,37 +514,51 @@ class Cia402Client:
             return list(self._by_id)
         return [self._joint(n).node_id for n in names]
 
-    IDENTITY_FIELDS = ("vendor", "product", "revision", "serial")  # 0x1018 sub-indices 1-4
-
     def identity(self, name: str) -> dict[str, int]:
         """The drive's identity object 0x1018 (vendor id, product code, revision, serial
         number), over SDO; works from PRE-OPERATIONAL on. A sub-index the drive does not
-        have is left out."""
+        have, or refuses to read, is left out.
+
+        Raises:
+            Cia402SdoTimeoutError: the drive did not answer.
+        """
         nid = self._joint(name).node_id
         found = {}
         for sub, what in enumerate(self.IDENTITY_FIELDS, start=1):
             if find_variable(self.nodes[nid].object_dictionary, 0x1018, sub) is None:
                 continue
             try:
-                found[what] = self._read(nid, 0x1018, sub)
+                found[what] = self.sdo.read(nid, 0x1018, sub)
             except Cia402SdoError as exc:
                 if isinstance(exc, Cia402SdoTimeoutError):
                     raise
         return found
 
     def raw_position(self, name: str) -> int:
-        """Position actual 0x6064 of one drive in its own counts, read now over SDO."""
+        """Position actual 0x6064 of one drive in its own counts, read now over SDO.
+
+        Raises:
+            Cia402Error: as ``check``, or the read failed.
+        """
         self.check()
-        return self._read(self._joint(name).node_id, 0x6064)
+        return self.sdo.read(self._joint(name).node_id, 0x6064)
 
     def read(self) -> dict[str, float]:
-        """Every joint's position in radians."""
+        """Every joint's position in radians.
+
+        Raises:
+            Cia402Error: as ``check``, or a read over SDO failed.
+        """
         self.check()
-        return {j.name: j.scaling.to_rad(self._position_counts(j.node_id))
+        return {j.name: j.scaling.to_rad(self.pdo.position_counts(j.node_id))
                 for j in self.joints.values()}
 
     def target_counts(self, name: str, rad: float) -> int:
-        """Counts for ``rad``, refused (never clipped) outside the joint's limits."""
+        """Counts for ``rad``, refused (never clipped) outside the joint's limits.
+
+        Raises:
+            Cia402CommandError: ``rad`` is not finite; Cia402LimitError: outside the limits.
+        """
         joint = self._joint(name)
         if not math.isfinite(rad):
             raise Cia402CommandError(joint.node_id, f"joint {name}: target {rad!r} is not finite")
@@ -948,35 +575,52 @@ class Cia402Client:
         return counts
 
     def command(self, name: str, rad: float) -> int:
-        """Send a set-point and wait for the drive's acknowledge; returns the counts sent."""
+        """Send a set-point and wait for the drive's acknowledge; returns the counts sent.
+
+        Raises:
+            Cia402CommandError: a held joint, or a target refused (``target_counts``).
+            Cia402TimeoutError: no acknowledge in time; Cia402Error: as ``check``.
+        """
         counts = self._commanded(name, rad)
-        self._setpoint(self._joint(name).node_id, counts)
+        self.setpoints.blocking(self._joint(name).node_id, counts)
         return counts
 
     def send_setpoint(self, name: str, rad: float) -> int:
         """Start a set-point without waiting (see the module doc): staged and bit 4 raised, or,
         while the drive has not acknowledged the previous one, queued behind it (the latest
-        queued wins). ``poll_setpoints()`` finishes it. Returns the counts."""
+        queued wins). ``poll_setpoints()`` finishes it. Returns the counts.
+
+        Raises:
+            Cia402CommandError: a held joint, or a target refused (``target_counts``).
+            Cia402Error: as ``check``, or the frames could not be sent.
+        """
         counts = self._commanded(name, rad)
-        self._post(self._joint(name).node_id, counts)
+        self.setpoints.post(self._joint(name).node_id, counts)
         return counts
 
     def hold(self, name: str, rad: float) -> None:
-        """A set-point for a held joint (which `command` refuses), acknowledged before return."""
-        self._setpoint(self._joint(name).node_id, self.target_counts(name, rad))
+        """A set-point for a held joint (which `command` refuses), acknowledged before return.
+
+        Raises:
+            Cia402LimitError: outside the joint's limits; Cia402TimeoutError: no acknowledge.
+        """
+        self.setpoints.blocking(self._joint(name).node_id, self.target_counts(name, rad))
 
     def poll_setpoints(self) -> None:
         """Move every handshake in flight on from the drives' last statusword, never waiting:
         an acknowledge lowers bit 4 and sends the queued set-point, if any; a handshake older
-        than ``SETPOINT_ACK_TIMEOUT`` is ended and reported (``check()`` raises it)."""
-        for nid in list(self._handshakes):
-            self._advance(nid)
+        than ``SETPOINT_ACK_TIMEOUT`` is ended and reported (``check()`` raises it).
+
+        Raises:
+            Cia402Error: a statusword could not be read or a controlword sent.
+        """
+        self.setpoints.poll()
 
     @property
     def setpoint_handshakes(self) -> dict[str, SetpointHandshake]:
         """The handshakes in flight, by joint name (copies)."""
-        return {self._by_id[nid].name: SetpointHandshake(h.counts, h.raised_at, h.queued)
-                for nid, h in self._handshakes.items()}
+        return {self._by_id[nid].name: dataclasses.replace(h)
+                for nid, h in self.setpoints.handshakes.items()}
 
     def _commanded(self, name: str, rad: float) -> int:
         self.check()
@@ -985,69 +629,59 @@ class Cia402Client:
             raise Cia402CommandError(joint.node_id, f"joint {name} is held, not commanded")
         return self.target_counts(name, rad)
 
-    def _post(self, nid: int, counts: int) -> None:
-        if nid in self._handshakes:
-            self._advance(nid)  # it may have been acknowledged since the last look
-        pending = self._handshakes.get(nid)
-        if pending is None:
-            self._raise_setpoint(nid, counts)
-        else:
-            pending.queued = counts
-
-    def _raise_setpoint(self, nid: int, counts: int) -> None:
-        self._stage_target(nid, counts)
-        # Bit 4 was lowered by the frame before (a handshake's end or a state command), so
-        # this is a rising edge for the drive: CAN keeps one sender's frames in order.
-        self._write_controlword(nid, CW_ENABLED | CW_NEW_SETPOINT)
-        self._handshakes[nid] = SetpointHandshake(counts, time.monotonic())
-
-    def _advance(self, nid: int) -> None:
-        pending = self._handshakes[nid]
-        if self._statusword(nid) & SW_SETPOINT_ACK:
-            del self._handshakes[nid]
-            self._write_controlword(nid, CW_ENABLED)
-            if pending.queued is not None:
-                self._raise_setpoint(nid, pending.queued)
-            return
-        waited = time.monotonic() - pending.raised_at
-        if waited > self.SETPOINT_ACK_TIMEOUT:
-            del self._handshakes[nid]
-            self._write_controlword(nid, CW_ENABLED)  # ends the handshake either way
-            self._report(Cia402TimeoutError(
-                nid, f"no set-point acknowledge within {self.SETPOINT_ACK_TIMEOUT} s (waited "
-                     f"{waited:.3f} s for target {pending.counts} counts)"))
-
-    def _setpoint(self, nid: int, counts: int) -> None:
-        """The blocking handshake: `_post`, then wait (woken by the drive's TPDO) until the
-        drive has acknowledged."""
-        self._post(nid, counts)
-
-        def acknowledged() -> bool:
-            if nid in self._handshakes:
-                self._advance(nid)
-                self.check()  # a timeout _advance has just reported ends the wait here
-            return nid not in self._handshakes
-        try:
-            # Queued behind a handshake in flight, this one may take two acknowledges.
-            self._wait(nid, acknowledged, 2 * self.SETPOINT_ACK_TIMEOUT + self.POLL_INTERVAL,
-                       "set-point acknowledge")
-        except Cia402Error:
-            if self._handshakes.pop(nid, None) is not None:
-                self._write_controlword(nid, CW_ENABLED)  # ends the handshake either way
-            raise
-
     def wait_reached(self, names: Iterable[str], timeout: float) -> None:
+        """Until every named drive reports target reached.
+
+        Raises:
+            Cia402FaultError: a drive left OPERATION ENABLED; Cia402TimeoutError: not in time.
+        """
         for nid in self._ids(names):
-            def reached(n: int = nid) -> bool:
-                word = self._statusword(n)
-                if state_from_statusword(word) != State.OPERATION_ENABLED:
-                    raise Cia402FaultError(n, f"left OPERATION ENABLED while moving "
-                                              f"(statusword 0x{word:04X})")
-                return bool(word & SW_TARGET_REACHED)
-            self._wait(nid, reached, timeout, "target reached")
+            self.drives.wait_reached(nid, timeout)
 
     def move_to(self, name: str, rad: float, timeout: float = 5.0) -> float:
-        """Command and wait for target reached; returns the position read back."""
+        """Command and wait for target reached; returns the position read back (radians).
+
+        Raises:
+            Cia402Error: as ``command`` and ``wait_reached``.
+        """
         self.command(name, rad)
         self.wait_reached([name], timeout)
         return self.read()[name]
+
+    # -- homing ------------------------------------------------------------------------------
+
+    def homes_in_device(self, name: str) -> bool:
+        """Whether the drive can home on its current position: 0x607C, 0x6098 and homing mode
+        (bit 5 of 0x6502, where the drive has that object).
+
+        Raises:
+            Cia402SdoError, Cia402SdoTimeoutError: 0x6502 could not be read.
+        """
+        return self.drives.homes_in_device(self._joint(name).node_id)
+
+    def home_here(self, name: str, home_counts: int) -> int:
+        """Homing on the current position (mode 6): the joint, standing where it is, will read
+        ``home_counts`` (written to 0x607C). Starts and ends with the power stage off and the
+        drive back in profile position mode; returns the position actual read afterwards.
+
+        Raises:
+            Cia402ConfigError: the drive takes no homing method on the current position.
+            Cia402TimeoutError: homing not attained in time.
+        """
+        return self.drives.home_here(self._joint(name).node_id, home_counts)
+
+    def rezero(self, name: str, zero_offset_counts: int) -> JointSpec:
+        """The joint's zero moved to ``zero_offset_counts`` (homing through the calibration file,
+        for a drive that has no home offset): from now on its angles are read and commanded
+        with it, and its software limits 0x607D, written in counts, are written again.
+
+        Raises:
+            Cia402SdoTimeoutError: the drive did not answer the limit writes.
+        """
+        joint = self._joint(name)
+        scaling = dataclasses.replace(joint.scaling, zero_offset_counts=int(zero_offset_counts))
+        joint = self.joints[name] = dataclasses.replace(joint, scaling=scaling)
+        low, high = joint.limits_counts
+        self._write_optional(joint.node_id, 0x607D, 1, low, "software position limit min")
+        self._write_optional(joint.node_id, 0x607D, 2, high, "software position limit max")
+        return joint

@@ -42,5 +42,5 @@ def test_an_sdo_reply_of_the_wrong_size_is_retried_then_a_typed_timeout():
         raise ObjectDictionaryError("Mismatch between expected and actual data size")
 
     with pytest.raises(Cia402SdoTimeoutError, match="read 0x6064"):
-        client._sdo(1, "read 0x6064:0", malformed_reply)
+        client.sdo.call(1, "read 0x6064:0", malformed_reply)
     assert len(attempts) == client.SDO_ATTEMPTS and client.sdo_retries[1] == client.SDO_ATTEMPTS

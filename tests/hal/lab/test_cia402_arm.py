@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_iface.cia402 import Cia402Emulator, JointScaling, State
+from firmware_iface.cia402 import Cia402Emulator, JointScaling, ManualClock, State
 from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK
 from hal import registry
 from hal.config_schema import ConfigError, validate
@@ -259,11 +259,15 @@ def test_a_write_does_not_wait_for_the_acknowledge_and_a_silent_drive_is_named(a
     settled(arm)
     with emulator.lock:
         emulator[2].mode = 0  # out of profile position mode: it will never acknowledge
-    started = time.monotonic()
-    arm.command(np.radians([70.0, 121.0]))  # below the safety layer: the write itself
-    assert time.monotonic() - started < arm.client.SETPOINT_ACK_TIMEOUT / 2
-    assert "j2" in arm.client.setpoint_handshakes  # in flight: the write did not wait for it
-    time.sleep(arm.client.SETPOINT_ACK_TIMEOUT * 1.2)
+    clock = ManualClock()
+    arm.client.setpoints.clock = clock.now  # the handshake's age, on a clock the test moves
+    # Below the safety layer: the write itself. It returns with the drive never acknowledging,
+    # so it did not wait for an acknowledge (waiting would have ended in a timeout here).
+    arm.command(np.radians([70.0, 121.0]))
+    assert "j2" in arm.client.setpoint_handshakes  # in flight
+    arm.poll()
+    assert "j2" in arm.client.setpoint_handshakes and arm.fault is None  # not timed out yet
+    clock.advance(arm.client.SETPOINT_ACK_TIMEOUT * 1.2)
     with pytest.raises(DeviceFault, match="acknowledge") as caught:
         safe.read()
     _names_node_and_bus(caught.value, 2, channel)
