@@ -66,7 +66,7 @@ from .errors import (
 )
 from .logs import RecentLog
 from .negotiation import DrivePlan, plan
-from .od import INT32_MAX, INT32_MIN, find_variable, load, object_dictionary
+from .od import INT32_MAX, INT32_MIN, find_variable, load_with_notes, object_dictionary
 from .pdo_link import SYNC_COB_ID, PdoLink
 from .sdo_access import SdoAccess
 from .setpoints import CW_ENABLED, SetpointHandshake, Setpoints
@@ -224,12 +224,16 @@ class Cia402Client:
         self.eds_files: dict[int, Path] = {}
         for j in joints:
             source = eds_path.get(j.node_id) if isinstance(eds_path, Mapping) else eds_path
+            reading: list[str] = []
             if source is not None:
                 self.eds_files[j.node_id] = Path(source)
-                od = load(source, j.node_id)
+                od, reading = load_with_notes(source, j.node_id)
             else:
                 od = object_dictionary(j.node_id)
             self.plans[j.node_id] = plan(j.node_id, od)
+            if reading:
+                name = self.eds_files[j.node_id].name
+                self.plans[j.node_id].notes["eds"] = f"{name} read leniently: " + "; ".join(reading)
             self.nodes[j.node_id] = canopen.BaseNode402(j.node_id, od)
         self._connected = False
         manual = host_heartbeat == "manual"

@@ -7,7 +7,13 @@ code at bring-up, a dead emulator thread). So every variable of a file is checke
 against CiA 301's data types, its own LowLimit and HighLimit, and, for the objects the
 client reads and writes as numbers, CiA 402's integer types; a refusal names the file, the
 section and the field. Signed defaults written in hex are read as the two's complement they
-are (0x88CA6C00 for an INTEGER32 is -2000000000).
+are (0x88CA6C00 for an INTEGER32 is -2000000000). The text checked is the one the lenient
+reading (``eds_reader``) made, so a refusal names the file and the line of the section.
+
+Objects the client never reads or writes as numbers (a vendor's own, a PDO it does not use)
+cannot stop a drive: a limit outside the object's type is taken as the type's bound, limits
+that contradict each other or a default outside them are dropped, each said in the notes
+``check`` returns.
 """
 
 from __future__ import annotations
@@ -15,10 +21,10 @@ from __future__ import annotations
 import configparser
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
-from canopen.objectdictionary import ObjectDictionary
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 
+from .eds_reader import EdsText
 from .errors import Cia402DictionaryError
 
 # CiA 301's basic data types: code -> (name, bits, signed); 0 bits: not an integer.
@@ -46,15 +52,20 @@ class _Field:
     subindex: int
 
 
-def check(path: Path, od: ObjectDictionary, node_id: int | None) -> None:
-    """Check every variable of the file at `path` (already read by canopen into `od`), and put
-    signed hex defaults right in `od`. Raises Cia402DictionaryError naming the file, section
-    and field of the first variable that cannot be served as the file says."""
+def check(text: EdsText, od: ObjectDictionary, node_id: int | None) -> list[str]:
+    """Check every variable of ``text`` (already read by canopen into ``od``), put signed hex
+    defaults right in ``od``, and return what was put right beyond that, one sentence each.
+
+    Raises:
+        Cia402DictionaryError: naming the file, line, section and field of the first variable
+            the client uses that cannot be served as the file says.
+    """
     parser = configparser.RawConfigParser(strict=False, interpolation=None)
     try:
-        parser.read_string(Path(path).read_text(encoding="utf-8", errors="replace"))
+        parser.read_string(text.text)
     except configparser.Error:
-        return  # canopen read it; what it reads is what it checked
+        return []  # canopen read it; what it reads is what it checked
+    notes: list[str] = []
     for section in parser.sections():
         match = SECTION.match(section.strip())
         if match is None or int(match.group(1), 16) < 0x1000:
@@ -66,9 +77,15 @@ def check(path: Path, od: ObjectDictionary, node_id: int | None) -> None:
         try:
             default = _checked(where, values)
         except ValueError as exc:
-            raise Cia402DictionaryError(node_id, f"{path}: [{section}] {exc}") from None
+            if where.index in NUMERIC:
+                raise Cia402DictionaryError(node_id, f"{text.where(section)}: [{section}] {exc}") from None
+            notes.append(f"[{section}] (line {text.section_lines.get(section, 0)}) {exc}: "
+                         "its limits and default left out")
+            _drop_limits(od, where)
+            continue
         if default is not None:
             _put_default(od, where, default)
+    return notes
 
 
 def _checked(where: _Field, values: configparser.SectionProxy) -> int | None:
@@ -130,9 +147,20 @@ def _number(text: str, field: str) -> int:
             raise ValueError(f"{field} = {text.strip()}: not a number") from None
 
 
-def _put_default(od: ObjectDictionary, where: _Field, default: int) -> None:
+def _variable(od: ObjectDictionary, where: _Field) -> ODVariable | None:
     obj = od.get(where.index)
-    var = obj if where.subindex == 0 and obj is not None and not hasattr(obj, "subindices") else (
-        None if obj is None else getattr(obj, "subindices", {}).get(where.subindex))
+    if isinstance(obj, ODVariable):
+        return obj if where.subindex == 0 else None
+    return None if obj is None else getattr(obj, "subindices", {}).get(where.subindex)
+
+
+def _put_default(od: ObjectDictionary, where: _Field, default: int) -> None:
+    var = _variable(od, where)
     if var is not None:
         var.default = default
+
+
+def _drop_limits(od: ObjectDictionary, where: _Field) -> None:
+    var = _variable(od, where)
+    if var is not None:
+        var.min = var.max = var.default = None

@@ -29,13 +29,13 @@ from canopen.objectdictionary import (
 )
 from canopen.sdo.base import SdoBase  # the common base of SdoClient and SdoServer; canopen.sdo does not export it
 
-from . import file_check
+from . import eds_reader, file_check
 from .errors import Cia402DictionaryError
 
 __all__ = [
     "ARRAY", "DEVICE_TYPE", "INT32_MAX", "INT32_MIN", "INTEGER8", "INTEGER16", "INTEGER32",
     "OBJECTS", "RECORD", "UNSIGNED8", "UNSIGNED16", "UNSIGNED32", "VAR", "Entry", "ObjectSpec",
-    "build", "eds_text", "find_variable", "load", "object_dictionary", "sdo_variable", "spec",
+    "build", "eds_text", "find_variable", "load", "load_with_notes", "object_dictionary", "sdo_variable", "spec",
     "write_eds",
 ]
 
@@ -202,19 +202,35 @@ def object_dictionary(node_id: int) -> ObjectDictionary:
 
 
 def load(path: str | Path, node_id: int | None = None) -> ObjectDictionary:
-    """An EDS or DCF file as canopen reads it; refused, naming the file, when it cannot be."""
-    path = Path(path)
-    if not path.is_file():
-        raise Cia402DictionaryError(node_id, f"{path}: no such EDS/DCF file")
+    """An EDS or DCF file as canopen reads it, after the lenient reading of ``eds_reader``.
+
+    Raises:
+        Cia402DictionaryError: the file cannot be read or served, naming the file (and line).
+    """
+    return load_with_notes(path, node_id)[0]
+
+
+def load_with_notes(path: str | Path, node_id: int | None = None) -> tuple[ObjectDictionary, list[str]]:
+    """``load``, with what the lenient reading and the field checks put right, one sentence each.
+
+    Raises:
+        Cia402DictionaryError: the file cannot be read or served, naming the file (and line).
+    """
     try:
-        od = import_od(str(path), node_id)
+        text = eds_reader.read(path)
+    except Cia402DictionaryError as exc:
+        raise Cia402DictionaryError(node_id, exc.what) from None
+    source = io.StringIO(text.text)
+    source.name = text.path.name  # canopen picks its parser by the suffix
+    try:
+        od = import_od(source, node_id)
     except Exception as exc:  # noqa: BLE001 - canopen's parser raises whatever configparser/int() raise
-        raise Cia402DictionaryError(node_id, f"{path}: not a readable EDS/DCF file "
+        raise Cia402DictionaryError(node_id, f"{text.path}: not a readable EDS/DCF file "
                                          f"({type(exc).__name__}: {exc})") from None
     if not len(od):
-        raise Cia402DictionaryError(node_id, f"{path}: the file defines no objects")
-    file_check.check(path, od, node_id)
-    return od
+        raise Cia402DictionaryError(node_id, f"{text.path}: the file defines no objects")
+    notes = file_check.check(text, od, node_id)
+    return od, text.notes + notes
 
 
 def find_variable(od: ObjectDictionary, index: int, subindex: int = 0) -> ODVariable | None:

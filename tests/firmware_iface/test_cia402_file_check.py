@@ -4,6 +4,7 @@ writes (hex bit patterns of signed objects) is read as the drive reads it."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -39,7 +40,7 @@ def test_a_field_canopen_would_let_through_is_refused_naming_file_section_and_fi
     path = _file(tmp_path, POSITION, new)
     with pytest.raises(Cia402DictionaryError) as refused:
         od.load(path, 1)
-    assert f"{path}: {said}" in str(refused.value)
+    assert re.search(rf"{re.escape(str(path))}:\d+: {re.escape(said)}", str(refused.value)), refused.value
 
 
 def test_a_signed_default_written_in_hex_is_its_twos_complement(tmp_path):
@@ -58,4 +59,6 @@ def test_the_emulator_refuses_such_a_file_in_one_line(tmp_path):
     done = subprocess.run([sys.executable, "-m", "pointing.cli", "emulate", "cia402", "--interface", "virtual",
                            "--channel", "x", "--eds", str(path)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
-    assert f"argument --eds: {path}: [6064] DefaultValue = abc: not a number" in done.stderr.strip().splitlines()[-1]
+    last = done.stderr.strip().splitlines()[-1]
+    said = r"\[6064\] DefaultValue = abc: not a number"
+    assert re.search(rf"argument --eds: {re.escape(str(path))}:\d+: {said}", last), last
