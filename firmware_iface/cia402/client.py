@@ -54,7 +54,9 @@ from typing import Any
 import can
 import canopen
 
+from . import ranges
 from .drive_control import HOMING_METHODS, MODE_HOMING, MODE_PROFILE_POSITION, DriveControl
+from .drive_units import DriveUnits, read_units
 from .errors import (
     Cia402CommandError,
     Cia402ConfigError,
@@ -222,6 +224,7 @@ class Cia402Client:
         self.nodes: dict[int, canopen.BaseNode402] = {}
         self.plans: dict[int, DrivePlan] = {}
         self.eds_files: dict[int, Path] = {}
+        self.units: dict[int, DriveUnits] = {}  # by node id, read at bring-up
         for j in joints:
             source = eds_path.get(j.node_id) if isinstance(eds_path, Mapping) else eds_path
             reading: list[str] = []
@@ -356,21 +359,24 @@ class Cia402Client:
         self.close()
 
     def _bring_up(self, joint: JointSpec, enable: bool = True) -> None:
-        """NMT, heartbeats, 0x607D, profile, PDOs, OPERATIONAL, profile position mode, and
-        (unless `enable` is false, to leave the power stage off) OPERATION ENABLED."""
+        """NMT, heartbeats, units, 0x607D, profile, PDOs, OPERATIONAL, profile position mode,
+        and (unless `enable` is false, to leave the power stage off) OPERATION ENABLED."""
         nid = joint.node_id
         self.setpoints.forget(nid)
         self.supervision.reset_communication(nid)
         self.supervision.configure(nid)
+        units = self._read_units(nid, joint)
         low, high = joint.limits_counts
-        accel = joint.scaling.speed_to_counts(joint.max_accel_rad_s2)
         for index, sub, value, what in (
-                (0x607D, 1, low, "software position limit min"),
-                (0x607D, 2, high, "software position limit max"),
-                (0x6081, 0, joint.scaling.speed_to_counts(joint.max_velocity_rad_s), "profile velocity"),
-                (0x6083, 0, accel, "profile acceleration"), (0x6084, 0, accel, "profile deceleration"),
+                (0x607D, 1, self.pdo.to_drive(nid, low), "software position limit min"),
+                (0x607D, 2, self.pdo.to_drive(nid, high), "software position limit max"),
                 (0x605A, 0, QUICK_STOP_STAY, "quick stop option code")):
             self._write_optional(nid, index, sub, value, what)
+        for index, rad, factor, what in (
+                (0x6081, joint.max_velocity_rad_s, units.velocity, "profile velocity"),
+                (0x6083, joint.max_accel_rad_s2, units.acceleration, "profile acceleration"),
+                (0x6084, joint.max_accel_rad_s2, units.acceleration, "profile deceleration")):
+            self._write_profile(nid, index, joint, rad, factor, what)
         self.pdo.map(nid)
         self.nodes[nid].nmt.state = "OPERATIONAL"
         self.supervision.start(nid)
@@ -381,17 +387,52 @@ class Cia402Client:
         if not joint.commanded and joint.hold_rad is not None:
             self.setpoints.blocking(nid, joint.scaling.to_counts(joint.hold_rad))
 
+    def _read_units(self, nid: int, joint: JointSpec) -> DriveUnits:
+        """The drive's units from its factor group and SI-unit objects, read now (those it has)."""
+        dictionary = self.nodes[nid].object_dictionary
+
+        def read(index: int, sub: int) -> int | None:
+            if find_variable(dictionary, index, sub) is None:
+                return None
+            try:
+                return self.sdo.read(nid, index, sub)
+            except Cia402SdoTimeoutError:
+                raise
+            except Cia402SdoError:
+                return None  # the drive has the object but will not say: as if absent
+        try:
+            units = read_units(read, joint.scaling.counts_per_rev)
+        except Cia402ConfigError as exc:
+            raise Cia402ConfigError(nid, exc.what) from None
+        self.units[nid] = units
+        self.pdo.position_factor[nid] = units.position
+        self.plans[nid].notes.update(units.notes)
+        return units
+
+    def _write_profile(self, nid: int, index: int, joint: JointSpec, rad: float, factor: float,
+                       what: str) -> None:
+        """A profile velocity or acceleration in the drive's units. Mandatory for a safe move:
+        a value the drive's dictionary cannot hold is a bring-up refusal, never a skip."""
+        if not self.plans[nid].can_write(index, 0):
+            return  # absent: the plan's notes say so already
+        value = max(1, round(rad * joint.scaling.counts_per_rad * factor))
+        var = self.nodes[nid].object_dictionary.get_variable(index, 0)
+        why = ranges.why_not(var, value)
+        if why is not None:
+            unit = self.plans[nid].notes.get("units.velocity" if index == 0x6081 else "units.acceleration", "")
+            raise Cia402ConfigError(nid, f"0x{index:04X} {what}: {rad:g} rad/s{'' if index == 0x6081 else '^2'} "
+                                         f"of joint {joint.name} is {why} (drive units: {unit})")
+        self.sdo.write(nid, index, 0, value)
+
     def _write_optional(self, nid: int, index: int, sub: int, value: int, what: str) -> None:
-        """An object bring-up sets where the drive has it; one the drive refuses to take is
-        recorded and left as the drive has it (its dictionary said it could)."""
+        """An object bring-up sets where the drive has it; one whose value does not fit the
+        file's type and range, or the drive refuses to take, is recorded and left as it is."""
         drive = self.plans[nid]
         if not drive.can_write(index, sub):
             return  # the plan's notes say so already
-        var = self.nodes[nid].object_dictionary.get_variable(index, sub)
-        if var is not None and ((var.min is not None and value < var.min)
-                                or (var.max is not None and value > var.max)):
-            drive.notes[f"0x{index:04X}"] = (f"{what} not set: {value} outside the file's "
-                                             f"range [{var.min}, {var.max}]")
+        why = ranges.why_not(self.nodes[nid].object_dictionary.get_variable(index, sub), value)
+        if why is not None:
+            drive.notes[f"0x{index:04X}"] = f"{what} not set: {why}"
             return
         try:
             self.sdo.write(nid, index, sub, value)
@@ -686,6 +727,7 @@ class Cia402Client:
         scaling = dataclasses.replace(joint.scaling, zero_offset_counts=int(zero_offset_counts))
         joint = self.joints[name] = dataclasses.replace(joint, scaling=scaling)
         low, high = joint.limits_counts
-        self._write_optional(joint.node_id, 0x607D, 1, low, "software position limit min")
-        self._write_optional(joint.node_id, 0x607D, 2, high, "software position limit max")
+        nid = joint.node_id
+        self._write_optional(nid, 0x607D, 1, self.pdo.to_drive(nid, low), "software position limit min")
+        self._write_optional(nid, 0x607D, 2, self.pdo.to_drive(nid, high), "software position limit max")
         return joint

@@ -25,10 +25,12 @@ import can
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary.datatypes import INTEGER_TYPES
 from canopen.sdo import SdoAbortedError, SdoServer
 
 from . import codec
 from .clock import Clock, ManualClock, WallClock
+from .drive_units import DriveUnits, read_units
 from .errors import Cia402ConfigError, Cia402Error, Cia402FrameError
 from .faults import (
     EMCY_FOLLOWING_ERROR,
@@ -94,8 +96,29 @@ _OPTIONAL_DEFAULTS = {
     (0x6084, 0): 50000, (0x6065, 0): 2000, (0x605A, 0): 2, (0x1016, 1): 0, (0x1017, 0): 0,
     (0x100C, 0): 0, (0x100D, 0): 0, (0x1800, 5): 0, (0x1800, 2): 255, (0x607C, 0): 0,
 }
+# What a drive of this profile holds in an object its file gives no default for (CiA 402 and
+# 301's reset values; 0x6502: profile position and homing, the modes this emulator runs).
+_PROFILE_DEFAULTS = {(0x6502, 0): 0x21, (0x6081, 0): 10000, (0x6083, 0): 50000, (0x6084, 0): 50000,
+                     (0x605A, 0): 2, (0x6065, 0): 2000, (0x607D, 1): INT32_MIN, (0x607D, 2): INT32_MAX}
+# The objects the drive's units are read from (``drive_units``): a write to one re-reads them.
+_UNIT_OBJECTS = frozenset((0x608B, 0x608C, 0x608D, 0x608E, 0x608F, 0x6091, 0x6092, 0x6093, 0x6096,
+                           0x6097, 0x60A8, 0x60A9, 0x60AA))
 QUICK_STOP_TO_DISABLED = (1, 2, 3, 4)  # option codes that end a quick stop switched off
 SYNC_COB_ID = 0x080
+
+
+def _supply_defaults(dictionary: ObjectDictionary) -> dict[tuple[int, int], int]:
+    """Give every integer variable without a default the value a drive of this profile holds
+    (``_PROFILE_DEFAULTS``, else 0), as a real drive answers every object it has; returns what
+    was given. canopen's server would answer such an object with abort 0x060A0023."""
+    supplied = {}
+    for index, obj in dictionary.indices.items():
+        variables = [obj] if isinstance(obj, ODVariable) else list(obj.subindices.values())
+        for var in variables:
+            if var.default is None and var.data_type in INTEGER_TYPES:
+                var.default = _PROFILE_DEFAULTS.get((index, var.subindex), 0)
+                supplied[(index, var.subindex)] = var.default
+    return supplied
 
 
 def _node_id(node: canopen.LocalNode) -> int:
@@ -154,13 +177,20 @@ class EmulatedDrive:
 
     def __init__(self, node_id: int, network: canopen.Network, clock: Clock,
                  faults: DriveFaults, initial_position: int = 0,
-                 dictionary: ObjectDictionary | None = None, encoder_offset: int = 0) -> None:
+                 dictionary: ObjectDictionary | None = None, encoder_offset: int = 0,
+                 counts_per_rev: int = 4096) -> None:
         self.node_id = node_id
         self.faults = faults
         self._clock = clock
         self._network = network
-        self.node = _DriveNode(node_id, self, dictionary if dictionary is not None
-                               else object_dictionary(node_id))
+        dictionary = dictionary if dictionary is not None else object_dictionary(node_id)
+        # (index, subindex) -> the value given to an integer object the file has no default for
+        self.supplied_defaults = _supply_defaults(dictionary)
+        if self.supplied_defaults:
+            logger.info("node %d: objects without a default in the dictionary hold %s", node_id,
+                        ", ".join(f"0x{i:04X}:{s}={v}" for (i, s), v in sorted(self.supplied_defaults.items())))
+        self.counts_per_rev = counts_per_rev
+        self.node = _DriveNode(node_id, self, dictionary)
         network.add_node(self.node)
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
@@ -202,6 +232,7 @@ class EmulatedDrive:
         self._syncs = 0
         self._guard_toggle = 0
         self._guarded_at: float | None = None  # the host's last guard request
+        self.units = self._read_units()
 
     # -- object dictionary access -----------------------------------------------------------
 
@@ -229,6 +260,22 @@ class EmulatedDrive:
         if self.has(index, subindex):
             return self.od_int(index, subindex)
         return _OPTIONAL_DEFAULTS[(index, subindex)]
+
+    def _read_units(self) -> DriveUnits:
+        def read(index: int, subindex: int) -> int | None:
+            return self.od_int(index, subindex) if self.has(index, subindex) else None
+        try:
+            return read_units(read, self.counts_per_rev)
+        except Cia402ConfigError:
+            return DriveUnits(counts_per_rev=self.counts_per_rev)  # the host refuses such a drive
+
+    def profile(self, index: int) -> float:
+        """Profile velocity, acceleration or deceleration in counts (per second, squared): the
+        drive's own units, as its factor group and SI-unit objects say, converted."""
+        if not self.has(index):
+            return _OPTIONAL_DEFAULTS[(index, 0)]
+        factor = self.units.velocity if index == 0x6081 else self.units.acceleration
+        return self.od_int(index) / factor
 
     @property
     def supported_modes(self) -> tuple[int, ...]:
@@ -289,6 +336,8 @@ class EmulatedDrive:
             self._react([(index, subindex, value)])
         if index not in _LIVE:
             self._stored[(index, subindex)] = value  # accepted: what canopen stores next
+        if index in _UNIT_OBJECTS:
+            self.units = self._read_units()
 
     def _validate_write(self, index: int, subindex: int, value: int) -> None:
         od = self.node.object_dictionary
@@ -477,6 +526,7 @@ class EmulatedDrive:
             if application or index < 0x2000:
                 del store[index]
         self._stored.clear()
+        self.units = self._read_units()
         if application:
             self.state, self.mode, self.controlword = State.NOT_READY_TO_SWITCH_ON, MODE_NONE, 0
             self.error_code = self.error_register = 0
@@ -609,8 +659,7 @@ class EmulatedDrive:
         else:
             self.motion.stop_here()
             return
-        self.motion.step(dt, target, self.setting(0x6081), self.setting(0x6083),
-                         self.setting(0x6084))
+        self.motion.step(dt, target, self.profile(0x6081), self.profile(0x6083), self.profile(0x6084))
         if not self.faults.stuck:
             self.actual = self.motion.position
         elif abs(self.motion.position - self.actual) > self.setting(0x6065):
@@ -717,7 +766,8 @@ class Cia402Emulator:
                  clock: Clock | None = None, seed: int = 0,
                  initial_positions: Mapping[int, int] | None = None,
                  settle_on_frame: bool = False, eds: str | Path | None = None,
-                 encoder_offsets: Mapping[int, int] | None = None, **bus_kwargs: Any) -> None:
+                 encoder_offsets: Mapping[int, int] | None = None,
+                 counts_per_rev: int | Mapping[int, int] = 4096, **bus_kwargs: Any) -> None:
         self.node_ids = tuple(node_ids)
         if not self.node_ids or len(set(self.node_ids)) != len(self.node_ids) \
                 or not all(1 <= n <= 127 for n in self.node_ids):
@@ -731,6 +781,11 @@ class Cia402Emulator:
         self._seed = seed
         self._initial = dict(initial_positions or {})
         self._offsets = dict(encoder_offsets or {})
+        # The motor's encoder increments per revolution, for drives whose units are revolutions
+        # (rpm) and whose dictionary has no 0x608F to say it.
+        self._counts_per_rev = counts_per_rev
+        self.tick_errors = 0  # faults inside a tick, each logged; the ticking goes on
+        self.last_tick_error: BaseException | None = None
         self.eds = Path(eds) if eds is not None else None
         if self.eds is not None:
             load(self.eds)  # refused here, naming the file, not in every drive
@@ -756,9 +811,11 @@ class Cia402Emulator:
             for node_id in self.node_ids:
                 faults = DriveFaults(seed=self._seed * 1000 + node_id)
                 dictionary = load(self.eds, node_id) if self.eds is not None else None
+                per_rev = self._counts_per_rev if isinstance(self._counts_per_rev, int) \
+                    else self._counts_per_rev.get(node_id, 4096)
                 self.drives[node_id] = EmulatedDrive(node_id, self.network, self.clock, faults,
                                                      self._initial.get(node_id, 0), dictionary,
-                                                     self._offsets.get(node_id, 0))
+                                                     self._offsets.get(node_id, 0), per_rev)
             self.network.connect()
             if self.network.notifier is not None:
                 self.network.notifier.add_listener(_RemoteFrames(self))
@@ -793,14 +850,25 @@ class Cia402Emulator:
             self.step()
 
     def step(self) -> None:
+        """One tick of every drive."""
         with self.lock:
             self._tick_locked()
 
     def _tick_locked(self) -> None:
+        """A fault inside one drive's tick is counted (``tick_errors``) and logged with its
+        traceback; the other drives tick on, and so does it next time: heartbeats and motion
+        never stop silently."""
         now = self.clock.now()
         for drive in self.drives.values():
-            if not drive.faults.bus_off:
+            if drive.faults.bus_off:
+                continue
+            try:
                 drive.tick(now)
+            except Exception as exc:  # whatever a drive's tick raises, the bus lives on
+                self.tick_errors += 1
+                self.last_tick_error = exc
+                logger.exception("CiA 402 emulator: node %d's tick failed (%d so far)", drive.node_id,
+                                 self.tick_errors)
 
     def advance(self, dt: float) -> None:
         """Move a manual clock forward in ticks of ``TICK_S``, running the drives each tick."""

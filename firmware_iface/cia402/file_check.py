@@ -52,20 +52,44 @@ class _Field:
     subindex: int
 
 
-def check(text: EdsText, od: ObjectDictionary, node_id: int | None) -> list[str]:
-    """Check every variable of ``text`` (already read by canopen into ``od``), put signed hex
-    defaults right in ``od``, and return what was put right beyond that, one sentence each.
+@dataclass(frozen=True)
+class Findings:
+    """What checking a file found: signed defaults to put right (by index, subindex), objects
+    whose limits and default are left out, and the notes saying so."""
+
+    defaults: dict[tuple[int, int], int]
+    dropped: tuple[tuple[int, int], ...]
+    notes: tuple[str, ...]
+
+    def apply(self, od: ObjectDictionary) -> None:
+        """Put them right in ``od`` (canopen's reading of the same text)."""
+        for (index, sub), default in self.defaults.items():
+            var = _variable(od, _Field("", index, sub))
+            if var is not None:
+                var.default = default
+        for index, sub in self.dropped:
+            var = _variable(od, _Field("", index, sub))
+            if var is not None:
+                var.min = var.max = var.default = None
+
+
+def check(text: EdsText, node_id: int | None) -> Findings:
+    """Check every variable of ``text``: signed hex defaults, limits and defaults of the
+    objects the client uses; what is put right is in the findings, to ``apply`` to the
+    dictionary canopen reads from the same text.
 
     Raises:
         Cia402DictionaryError: naming the file, line, section and field of the first variable
             the client uses that cannot be served as the file says.
     """
     parser = configparser.RawConfigParser(strict=False, interpolation=None)
+    defaults: dict[tuple[int, int], int] = {}
+    dropped: list[tuple[int, int]] = []
+    notes: list[str] = []
     try:
         parser.read_string(text.text)
     except configparser.Error:
-        return []  # canopen read it; what it reads is what it checked
-    notes: list[str] = []
+        return Findings(defaults, (), ())  # canopen read it; what it reads is what it checked
     for section in parser.sections():
         match = SECTION.match(section.strip())
         if match is None or int(match.group(1), 16) < 0x1000:
@@ -81,11 +105,11 @@ def check(text: EdsText, od: ObjectDictionary, node_id: int | None) -> list[str]
                 raise Cia402DictionaryError(node_id, f"{text.where(section)}: [{section}] {exc}") from None
             notes.append(f"[{section}] (line {text.section_lines.get(section, 0)}) {exc}: "
                          "its limits and default left out")
-            _drop_limits(od, where)
+            dropped.append((where.index, where.subindex))
             continue
         if default is not None:
-            _put_default(od, where, default)
-    return notes
+            defaults[(where.index, where.subindex)] = default
+    return Findings(defaults, tuple(dropped), tuple(notes))
 
 
 def _checked(where: _Field, values: configparser.SectionProxy) -> int | None:
@@ -154,13 +178,3 @@ def _variable(od: ObjectDictionary, where: _Field) -> ODVariable | None:
     return None if obj is None else getattr(obj, "subindices", {}).get(where.subindex)
 
 
-def _put_default(od: ObjectDictionary, where: _Field, default: int) -> None:
-    var = _variable(od, where)
-    if var is not None:
-        var.default = default
-
-
-def _drop_limits(od: ObjectDictionary, where: _Field) -> None:
-    var = _variable(od, where)
-    if var is not None:
-        var.min = var.max = var.default = None

@@ -217,7 +217,7 @@ def load_with_notes(path: str | Path, node_id: int | None = None) -> tuple[Objec
         Cia402DictionaryError: the file cannot be read or served, naming the file (and line).
     """
     try:
-        text = eds_reader.read(path)
+        text, findings = _checked_text(Path(path))
     except Cia402DictionaryError as exc:
         raise Cia402DictionaryError(node_id, exc.what) from None
     source = io.StringIO(text.text)
@@ -229,8 +229,25 @@ def load_with_notes(path: str | Path, node_id: int | None = None) -> tuple[Objec
                                          f"({type(exc).__name__}: {exc})") from None
     if not len(od):
         raise Cia402DictionaryError(node_id, f"{text.path}: the file defines no objects")
-    notes = file_check.check(text, od, node_id)
-    return od, text.notes + notes
+    findings.apply(od)
+    return od, text.notes + list(findings.notes)
+
+
+_CHECKED: dict[tuple[Path, int, int], tuple[eds_reader.EdsText, file_check.Findings]] = {}
+
+
+def _checked_text(path: Path) -> tuple[eds_reader.EdsText, file_check.Findings]:
+    """The lenient reading and the checks of one file, done once per version of it: a drive
+    per node id reads the same file, and only canopen's reading depends on the node id."""
+    try:
+        stat = path.stat()
+    except OSError:
+        raise Cia402DictionaryError(None, f"{path}: no such EDS/DCF file") from None
+    key = (path.resolve(), stat.st_mtime_ns, stat.st_size)
+    if key not in _CHECKED:
+        text = eds_reader.read(path)
+        _CHECKED[key] = (text, file_check.check(text, None))
+    return _CHECKED[key]
 
 
 def find_variable(od: ObjectDictionary, index: int, subindex: int = 0) -> ODVariable | None:

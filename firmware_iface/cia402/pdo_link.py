@@ -50,6 +50,9 @@ class PdoLink:
         self._manual_sync = manual_sync
         self._clock = clock
         self.uses_pdo = {n: False for n in nodes}
+        # Drive position units per encoder count, by node (DriveUnits.position): 1 unless the
+        # drive's factor group says otherwise.
+        self.position_factor = {n: 1.0 for n in nodes}
         self.tpdo_lengths: dict[int, int] = {}
         self._last_sync: float | None = None
 
@@ -182,15 +185,25 @@ class PdoLink:
             return int(self._nodes[nid].tpdo_values[0x6041])
         return self._sdo.read(nid, 0x6041)
 
+    def to_drive(self, nid: int, counts: int) -> int:
+        """A position in encoder counts as the drive's position units."""
+        factor = self.position_factor[nid]
+        return counts if factor == 1.0 else round(counts * factor)
+
+    def from_drive(self, nid: int, value: int) -> int:
+        """A position in the drive's units as encoder counts."""
+        factor = self.position_factor[nid]
+        return value if factor == 1.0 else round(value / factor)
+
     def position_counts(self, nid: int) -> int:
-        """0x6064 in the drive's counts, from its last TPDO or read now over SDO.
+        """0x6064 in encoder counts, from its last TPDO or read now over SDO.
 
         Raises:
             Cia402SdoError, Cia402SdoTimeoutError: read over SDO and it failed.
         """
         if self.uses_pdo[nid]:
-            return int(self._nodes[nid].tpdo_values[0x6064])
-        return self._sdo.read(nid, 0x6064)
+            return self.from_drive(nid, int(self._nodes[nid].tpdo_values[0x6064]))
+        return self.from_drive(nid, self._sdo.read(nid, 0x6064))
 
     def write_controlword(self, nid: int, word: int) -> None:
         """0x6040, by RPDO (with the staged target) or SDO.
@@ -209,7 +222,8 @@ class PdoLink:
             raise Cia402Error(nid, f"controlword not sent: {exc}") from None
 
     def stage_target(self, nid: int, counts: int) -> None:
-        """Target for the next set-point; over PDO it leaves with the next controlword.
+        """Target (encoder counts) for the next set-point; over PDO it leaves with the next
+        controlword.
 
         Raises:
             Cia402SdoError, Cia402SdoTimeoutError: written over SDO and it failed.
@@ -217,9 +231,9 @@ class PdoLink:
         if self.uses_pdo[nid]:
             # canopen annotates rpdo_pointers as Dict[int, PdoMap], but it stores the mapped
             # PdoVariable objects there (BaseNode402._init_rpdo_pointers), which have `raw`.
-            self._nodes[nid].rpdo_pointers[0x607A].raw = counts  # type: ignore[attr-defined]
+            self._nodes[nid].rpdo_pointers[0x607A].raw = self.to_drive(nid, counts)  # type: ignore[attr-defined]
         else:
-            self._sdo.write(nid, 0x607A, 0, counts)
+            self._sdo.write(nid, 0x607A, 0, self.to_drive(nid, counts))
 
     def seed(self, nid: int) -> None:
         """Until the first TPDO arrives BaseNode402 holds zeros; one SDO read each sets them.

@@ -18,10 +18,11 @@ from typing import Any
 import canopen
 from canopen.emcy import EmcyError
 
-from . import codec
+from . import codec, ranges
 from .errors import Cia402EmcyError, Cia402Error, Cia402FrameError, Cia402HeartbeatError, Cia402TimeoutError
 from .logs import RecentLog
 from .negotiation import DrivePlan
+from .od import find_variable
 from .sdo_access import SdoAccess
 from .timing import Timing
 
@@ -68,20 +69,41 @@ class Supervision:
 
     def configure(self, nid: int) -> None:
         """Heartbeat both ways where the drive has 0x1017 (and 0x1016), else node guarding:
-        the drive answers our guard requests and guards its life on them.
+        the drive answers our guard requests and guards its life on them. A value the drive's
+        dictionary cannot hold is not written: that side of the supervision is left off and
+        the plan's notes say why.
 
         Raises:
             Cia402SdoError, Cia402SdoTimeoutError: a write failed.
         """
         drive, t = self._plans[nid], self._timing
+        dictionary = self._nodes[nid].object_dictionary
+
+        def fits(index: int, sub: int, value: int, what: str) -> bool:
+            why = ranges.why_not(find_variable(dictionary, index, sub), value)
+            if why is not None:
+                drive.notes[f"0x{index:04X}"] = f"{what} not set: {why}"
+            return why is None
         if drive.supervision == "heartbeat":
+            if not fits(0x1017, 0, t.DRIVE_HEARTBEAT_MS, "producer heartbeat time"):
+                drive.supervision = "none"
+                drive.notes["guard"] = "none: the drive's 0x1017 cannot hold the heartbeat period"
+                return
             self._sdo.write(nid, 0x1017, 0, t.DRIVE_HEARTBEAT_MS)
-            if drive.consumer:
-                self._sdo.write(nid, 0x1016, 1, t.HOST_NODE_ID << 16 | t.CONSUMER_TIMEOUT_MS)
+            consumer = t.HOST_NODE_ID << 16 | t.CONSUMER_TIMEOUT_MS
+            if drive.consumer and fits(0x1016, 1, consumer, "consumer heartbeat time (host 0x7F)"):
+                self._sdo.write(nid, 0x1016, 1, consumer)
+            elif drive.consumer:
+                drive.consumer = False  # the drive does not watch the host: said in the notes
         elif drive.supervision == "guarding":
             guard_ms = max(1, round(t.HOST_HEARTBEAT_PERIOD * 1000))
-            self._sdo.write(nid, 0x100C, 0, guard_ms)
-            self._sdo.write(nid, 0x100D, 0, max(2, math.ceil(t.CONSUMER_TIMEOUT_MS / guard_ms)))
+            factor = max(2, math.ceil(t.CONSUMER_TIMEOUT_MS / guard_ms))
+            if fits(0x100C, 0, guard_ms, "guard time") and fits(0x100D, 0, factor, "life time factor"):
+                self._sdo.write(nid, 0x100C, 0, guard_ms)
+                self._sdo.write(nid, 0x100D, 0, factor)
+            else:
+                drive.supervision = "none"
+                drive.notes["guard"] = "none: node guarding values do not fit 0x100C/0x100D"
 
     def start(self, nid: int) -> None:
         """The drive is OPERATIONAL: supervise it from now (and guard it, if so planned)."""
