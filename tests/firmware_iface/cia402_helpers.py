@@ -72,6 +72,18 @@ def sdo_upload(index: int, subindex: int = 0) -> bytes:
     return struct.pack("<BHB4x", 0x40, index, subindex)
 
 
+def sdo_reply(emulator, host, request: bytes, node_id: int = 1) -> bytes:
+    """The emulated drive's SDO answer to ``request``, read off the bus by ``host``."""
+    while host.recv(0):
+        pass
+    emulator.on_frame(0x600 + node_id, request)
+    msg = host.recv(0.5)
+    while msg is not None and msg.arbitration_id != 0x580 + node_id:
+        msg = host.recv(0.5)
+    assert msg is not None
+    return bytes(msg.data)
+
+
 def wait_for(predicate: Callable[[], bool], timeout: float = 2.0) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -13,7 +13,7 @@ from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
 from firmware_iface.cia402.logs import RecentLog
 from firmware_iface.cia402.statemachine import SW_HOMING_ATTAINED
 
-from .cia402_helpers import channel, sdo_download, sdo_upload, write_dictionary
+from .cia402_helpers import channel, sdo_download, sdo_reply, sdo_upload, write_dictionary
 
 
 @pytest.fixture
@@ -29,14 +29,7 @@ def rig():
 
 
 def reply(emulator, host, request):
-    while host.recv(0):
-        pass
-    emulator.on_frame(0x601, request)
-    msg = host.recv(0.5)
-    while msg is not None and msg.arbitration_id != 0x581:
-        msg = host.recv(0.5)
-    assert msg is not None
-    return bytes(msg.data)
+    return sdo_reply(emulator, host, request)
 
 
 def abort_code(data):

@@ -11,20 +11,9 @@ import can
 
 from firmware_iface.cia402 import Cia402Emulator, ManualClock
 
-from .cia402_helpers import channel, sdo_upload
+from .cia402_helpers import channel, sdo_reply, sdo_upload
 
 CORPUS = Path(__file__).parent / "data" / "vendor_eds"
-
-
-def _upload(emulator, host, index, sub=0):
-    while host.recv(0):
-        pass
-    emulator.on_frame(0x601, sdo_upload(index, sub))
-    msg = host.recv(1.0)
-    while msg is not None and msg.arbitration_id != 0x581:
-        msg = host.recv(1.0)
-    assert msg is not None
-    return bytes(msg.data)
 
 
 def test_an_object_without_a_default_answers_the_profiles_value_and_the_drive_says_so(caplog):
@@ -35,7 +24,7 @@ def test_an_object_without_a_default_answers_the_profiles_value_and_the_drive_sa
             as emulator:
         host = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
         try:
-            answer = _upload(emulator, host, 0x6502)
+            answer = sdo_reply(emulator, host, sdo_upload(0x6502))
         finally:
             host.shutdown()
         assert answer[0] == 0x43 and int.from_bytes(answer[4:8], "little") == 0x21  # PP and homing
