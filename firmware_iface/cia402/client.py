@@ -72,7 +72,7 @@ from .od import INT32_MAX, INT32_MIN, find_variable, load_with_notes, object_dic
 from .pdo_link import SYNC_COB_ID, PdoLink
 from .sdo_access import SdoAccess
 from .setpoints import CW_ENABLED, SetpointHandshake, Setpoints
-from .statemachine import State
+from .statemachine import CW_CHANGE_IMMEDIATELY, State
 from .supervision import Supervision
 from .timing import Timing
 from .units import JointScaling
@@ -83,6 +83,7 @@ __all__ = ["CW_ENABLED", "HOMING_METHODS", "MODE_HOMING", "MODE_PROFILE_POSITION
            "default_joints"]
 
 QUICK_STOP_STAY = 6  # 0x605A: decelerate on the quick stop ramp, stay in QUICK STOP ACTIVE
+MODE_BIT_CSP = 0x80  # 0x6502 bit 7: cyclic synchronous position
 EdsSource = str | Path | Mapping[int, str | Path] | None
 
 
@@ -381,11 +382,24 @@ class Cia402Client:
         self.nodes[nid].nmt.state = "OPERATIONAL"
         self.supervision.start(nid)
         self.drives.set_profile_position(nid)
+        self._choose_setpoint_mode(nid)
         if not enable:
             return
         self.drives.enable(nid)
         if not joint.commanded and joint.hold_rad is not None:
             self.setpoints.blocking(nid, joint.scaling.to_counts(joint.hold_rad))
+
+    def _choose_setpoint_mode(self, nid: int) -> None:
+        """How new set-points go out, chosen once per bring-up and recorded: profile position
+        with "change set immediately" (controlword bit 5), so a stream of set-points is
+        followed as it comes instead of each waiting for the move before it to end (CiA 402:
+        without bit 5 a drive buffers the new set-point until the move in progress is over)."""
+        self.setpoints.extra_bits[nid] = CW_CHANGE_IMMEDIATELY
+        note = "profile position, each new set-point changes the set immediately (controlword bit 5)"
+        if self.plans[nid].has_modes_object and self.sdo.read(nid, 0x6502) & MODE_BIT_CSP:
+            note += ("; the drive also has cyclic synchronous position (0x6502 bit 7), not used: the host "
+                     "sends no interpolated trajectory on SYNC yet")
+        self.plans[nid].notes["setpoint"] = note
 
     def _read_units(self, nid: int, joint: JointSpec) -> DriveUnits:
         """The drive's units from its factor group and SI-unit objects, read now (those it has)."""

@@ -48,6 +48,7 @@ from .motion import ProfileMotion
 from .od import HOMING_ON_CURRENT_POSITION, INT32_MAX, INT32_MIN, find_variable, load, object_dictionary, sdo_variable
 from .statemachine import (
     AUTOMATIC,
+    CW_CHANGE_IMMEDIATELY,
     CW_HALT,
     CW_NEW_SETPOINT,
     CW_RELATIVE,
@@ -103,7 +104,10 @@ _PROFILE_DEFAULTS = {(0x6502, 0): 0x21, (0x6081, 0): 10000, (0x6083, 0): 50000, 
 # The objects the drive's units are read from (``drive_units``): a write to one re-reads them.
 _UNIT_OBJECTS = frozenset((0x608B, 0x608C, 0x608D, 0x608E, 0x608F, 0x6091, 0x6092, 0x6093, 0x6096,
                            0x6097, 0x60A8, 0x60A9, 0x60AA))
-QUICK_STOP_TO_DISABLED = (1, 2, 3, 4)  # option codes that end a quick stop switched off
+# CiA 402's quick stop option codes 0-4 end in SWITCH ON DISABLED (0: the drive function is
+# disabled at once, 1-4: once stopped on a ramp); 5-8 stay in QUICK STOP ACTIVE.
+QUICK_STOP_TO_DISABLED = (0, 1, 2, 3, 4)
+SW_HOMING_ERROR = 0x2000  # statusword bit 13 in homing mode
 SYNC_COB_ID = 0x080
 
 
@@ -205,6 +209,7 @@ class EmulatedDrive:
         self.motion = ProfileMotion(position=float(initial_position + self.encoder_offset))
         self.actual = float(initial_position + self.encoder_offset)
         self.target: int | None = None  # the set-point being followed; None holds position
+        self.buffered: int | None = None  # a set-point taken without bit 5 while moving
         self.controlword = 0
         self.mode = MODE_NONE
         self.error_code = 0
@@ -213,6 +218,7 @@ class EmulatedDrive:
         self.limit_active = False
         self.following_error = False
         self.homing_attained = False
+        self.homing_error = False
         self.homings = 0
 
         self.serial_number = node_id  # 0x1018:4, a knob: another drive, another serial
@@ -297,6 +303,7 @@ class EmulatedDrive:
             word |= SW_INTERNAL_LIMIT
         if self.mode == MODE_HOMING:
             word |= SW_HOMING_ATTAINED if self.homing_attained else 0
+            word |= SW_HOMING_ERROR if self.homing_error else 0
         elif self.setpoint_ack:
             word |= SW_SETPOINT_ACK
         if self.following_error:
@@ -352,13 +359,14 @@ class EmulatedDrive:
                 raise SdoAbortedError(ABORT_PDO_TOO_LONG)
             if subindex > 0 and value:
                 check_mapping_entry(od, self.node_id, value)
+            if subindex > 0 and self.od_int(index, 0) != 0:
+                raise SdoAbortedError(ABORT_DEVICE_STATE)  # CiA 301: entries change only while sub 0 is 0
         elif is_pdo_communication(index) and subindex == 1:
             # Stored, a bad identifier would stop the drive from recognising its own PDOs.
             check_cob_id(value, self.od_int(index, 1))
-        elif index == 0x6060 and value not in self.supported_modes:
+        elif (index == 0x6060 and value not in self.supported_modes) or \
+                (index == 0x6098 and value not in self.homing_methods):
             raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == 0x6098 and value not in HOMING_METHODS:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)  # only homing on the current position
 
     def _react(self, writes: list[tuple[int, int, int]]) -> None:
         # Targets and limits first, the controlword last: an RPDO carrying both a target and a
@@ -370,7 +378,7 @@ class EmulatedDrive:
                 self.received_targets.append(value)
             elif index == 0x6060:
                 self.mode = value
-                self.homing_attained = False
+                self.homing_attained = self.homing_error = False
             elif index == 0x1016:
                 self._host_heartbeat_at = None  # monitoring restarts with the next heartbeat
 
@@ -387,7 +395,20 @@ class EmulatedDrive:
             self._setpoint_handshake(controlword, previous)
         elif self.state == State.OPERATION_ENABLED and self.mode == MODE_HOMING \
                 and controlword & CW_NEW_SETPOINT and not previous & CW_NEW_SETPOINT:
-            self._home_here()
+            if self.od_int(0x6098) in HOMING_METHODS if self.has(0x6098) else True:
+                self._home_here()
+            else:
+                self.homing_error = True  # no switch or index pulse here to home on
+
+    @property
+    def homing_methods(self) -> frozenset[int] | range:
+        """The methods 0x6098 takes: those 0x60E3 lists where the drive has it, else every one
+        its file's range allows (CiA 402 numbers them -128..127). Only homing on the current
+        position (35, 37) runs; another ends in a homing error (statusword bit 13)."""
+        if self.has(0x60E3):
+            count = self.od_int(0x60E3, 0)
+            return frozenset(self.od_int(0x60E3, s) for s in range(1, count + 1) if self.has(0x60E3, s))
+        return range(-128, 128)
 
     def _home_here(self) -> None:
         """Homing on the current position (methods 35 / 37): where the joint stands now reads
@@ -397,7 +418,7 @@ class EmulatedDrive:
         self.actual += shift
         self.motion.position += shift
         self.motion.stop_here()
-        self.target = None
+        self.target = self.buffered = None
         self.homing_attained = True
         self.homings += 1
 
@@ -407,10 +428,10 @@ class EmulatedDrive:
         if new_state == State.OPERATION_ENABLED:
             # Enabling never makes the joint jump: the demand starts where the joint is.
             self.motion.position, self.motion.velocity = self.actual, 0.0
-            self.target = None
+            self.target = self.buffered = None
         elif new_state not in (State.QUICK_STOP_ACTIVE,):
             self.motion.stop_here()
-            self.target = None
+            self.target = self.buffered = None
             self.setpoint_ack = False
         if transition == "15":
             self.error_code, self.error_register, self.following_error = 0, 0, False
@@ -418,6 +439,10 @@ class EmulatedDrive:
         self.state = new_state
 
     def _setpoint_handshake(self, controlword: int, previous: int) -> None:
+        """Profile position's set-point handshake (CiA 402): on a rising bit 4 the target is
+        taken at once with bit 5 ("change set immediately") or when no move is in progress;
+        otherwise it waits in the one-deep buffer until the move in progress has ended (a
+        full buffer is not acknowledged)."""
         rising = controlword & CW_NEW_SETPOINT and not previous & CW_NEW_SETPOINT
         if rising:
             requested = self.od_int(0x607A)
@@ -429,7 +454,12 @@ class EmulatedDrive:
             self.limit_active = applied != requested
             if self.limit_active:
                 self.clamped_targets.append((requested, applied))
-            self.target = applied
+            if controlword & CW_CHANGE_IMMEDIATELY or self.target is None or self._target_reached():
+                self.target, self.buffered = applied, None
+            elif self.buffered is None:
+                self.buffered = applied
+            else:
+                return  # the buffer is full: no acknowledge until it frees
             self.setpoint_ack = True
         elif not controlword & CW_NEW_SETPOINT:
             self.setpoint_ack = False
@@ -485,7 +515,7 @@ class EmulatedDrive:
         """Put the state machine in ``state`` directly (tests of the transition table)."""
         self.state = state
         self.motion.stop_here()
-        self.target = None
+        self.target = self.buffered = None
 
     # -- frames ------------------------------------------------------------------------------
 
@@ -531,7 +561,7 @@ class EmulatedDrive:
             self.state, self.mode, self.controlword = State.NOT_READY_TO_SWITCH_ON, MODE_NONE, 0
             self.error_code = self.error_register = 0
             self.motion.stop_here()
-            self.target = None
+            self.target = self.buffered = None
         self._host_heartbeat_at = None
         self._guarded_at, self._guard_toggle, self._syncs = None, 0, 0
         self.boot()
@@ -639,8 +669,10 @@ class EmulatedDrive:
         if self.state in AUTOMATIC:
             self.state = AUTOMATIC[self.state][0]
         self._move(dt)
-        if self.state == State.QUICK_STOP_ACTIVE and self.motion.standing \
-                and self.setting(0x605A) in QUICK_STOP_TO_DISABLED:
+        if self.buffered is not None and self.state == State.OPERATION_ENABLED and self._target_reached():
+            self.target, self.buffered = self.buffered, None  # the move ended: the next one starts
+        if self.state == State.QUICK_STOP_ACTIVE and self.setting(0x605A) in QUICK_STOP_TO_DISABLED \
+                and (self.motion.standing or self.setting(0x605A) == 0):
             self._enter(State.SWITCH_ON_DISABLED, "12")  # the quick stop ends switched off
         self._supervise_host(now)
         self._produce_heartbeat(now)

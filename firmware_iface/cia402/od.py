@@ -172,6 +172,10 @@ def build() -> ObjectDictionary:
     _var(od, 0x6083, "Profile acceleration", UNSIGNED32, "rw", 50000, pdo=True)
     _var(od, 0x6084, "Profile deceleration", UNSIGNED32, "rw", 50000, pdo=True)
     _var(od, 0x6098, "Homing method", INTEGER8, "rw", HOMING_ON_CURRENT_POSITION)
+    _compound(od, ODArray, 0x60E3, "Supported homing methods", [
+        (1, "1st supported homing method", INTEGER8, "ro", HOMING_ON_CURRENT_POSITION),
+        (2, "2nd supported homing method", INTEGER8, "ro", 35),  # the same, in older editions
+    ])
     _var(od, 0x6502, "Supported drive modes", UNSIGNED32, "ro",
          MODE_BIT_PROFILE_POSITION | MODE_BIT_HOMING)
     return od
