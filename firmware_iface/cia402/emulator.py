@@ -898,9 +898,11 @@ class Cia402Emulator:
                 drive.tick(now)
             except Exception as exc:  # whatever a drive's tick raises, the bus lives on
                 self.tick_errors += 1
+                first = self.last_tick_error is None or repr(exc) != repr(self.last_tick_error)
                 self.last_tick_error = exc
-                logger.exception("CiA 402 emulator: node %d's tick failed (%d so far)", drive.node_id,
-                                 self.tick_errors)
+                if first:  # with its traceback once; a fault that repeats every tick is counted
+                    logger.exception("CiA 402 emulator: node %d's tick failed (%d so far)", drive.node_id,
+                                     self.tick_errors)
 
     def advance(self, dt: float) -> None:
         """Move a manual clock forward in ticks of ``TICK_S``, running the drives each tick."""

@@ -1,0 +1,162 @@
+"""canopen's own master, ``BaseNode402``, drives the emulated drive, as an independent oracle
+of CiA 402 and 301: the state machine, a PDO remap the CiA 301 way, profile position with and
+without "change set immediately", homing, quick stop and fault reset, on our dictionary and on
+every vendor file of the corpus (one that has no profile position mode is refused by the
+master itself, as a real drive with that 0x6502 would be)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import canopen
+import pytest
+
+from firmware_iface.cia402 import Cia402Emulator, od
+from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK, SW_TARGET_REACHED
+
+from .cia402_helpers import channel
+
+CORPUS = Path(__file__).parent / "data" / "vendor_eds"
+CORPUS_FILES = sorted(p for p in CORPUS.iterdir() if p.suffix.lower() in (".eds", ".dcf"))
+# In the suite: ours and two vendors' (a DCF with remappable PDOs, an EDS without 0x6084);
+# benchmarks/vendor_drives.py runs every corpus file.
+FILES = [None, CORPUS / "elmo_gold.dcf", CORPUS / "pilz_prbt.eds"]
+BACKSTOP_S = 10.0  # generous: every wait below ends on the drive's answer, not on this
+
+
+def _master(node_id: int, dictionary, ch: str):
+    network = canopen.Network()
+    network.connect(interface="virtual", channel=ch, receive_own_messages=False)
+    node = canopen.BaseNode402(node_id, dictionary)
+    for name in ("TIMEOUT_SWITCH_STATE_FINAL", "TIMEOUT_SWITCH_STATE_SINGLE", "TIMEOUT_SWITCH_OP_MODE",
+                 "TIMEOUT_CHECK_TPDO"):
+        setattr(node, name, BACKSTOP_S)
+    # (TIMEOUT_RESET_FAULT stays canopen's 0.4 s: its reset loop always runs it out, see p402.py.)
+    node.sdo.RESPONSE_TIMEOUT = 1.0
+    network.add_node(node)
+    return network, node
+
+
+def _until(node, done) -> None:
+    """Until ``done(statusword)``, looking at each statusword the drive reports."""
+    for _ in range(2000):
+        if done(node.check_statusword()):
+            return
+        node.tpdo[1].wait_for_reception(0.05) if node.tpdo[1].enabled else None
+    raise AssertionError("the drive never reported it")
+
+
+def _target(node, counts: int) -> None:
+    """Target position 0x607A: in the RPDO where it is mapped (it travels with the next
+    controlword), else over SDO."""
+    if 0x607A in node.rpdo_pointers:
+        node.rpdo_pointers[0x607A].raw = counts
+        pdo = node.rpdo_pointers[0x607A].pdo_parent
+        if 0x6040 not in [v.index for v in pdo.map]:
+            pdo.transmit()  # another RPDO than the controlword's: it goes now
+    else:
+        node.sdo[0x607A].raw = counts
+
+
+def _remap(node) -> bool:
+    """RPDO1 = controlword + target, TPDO1 = statusword + position, written by canopen's own
+    PDO code (disable, sub 0 = 0, entries, sub 0 = n, enable); False where the file fixes them."""
+    node.tpdo.read()
+    node.rpdo.read()
+    writable = all(node.object_dictionary[m][0].writable for m in (0x1600, 0x1A00) if m in node.object_dictionary)
+    if not writable or 0x1600 not in node.object_dictionary or 0x1A00 not in node.object_dictionary:
+        return False
+    for pdo, objects in ((node.rpdo[1], (0x6040, 0x607A)), (node.tpdo[1], (0x6041, 0x6064))):
+        pdo.clear()
+        for index in objects:
+            pdo.add_variable(index)
+        pdo.trans_type, pdo.enabled = 255, True
+    # canopen's master takes a TPDO it hears regularly for a periodic one and then waits for
+    # the next: an event timer keeps it coming, or, without one, SYNC does (type 1).
+    if od.find_variable(node.object_dictionary, 0x1800, 5) is not None:
+        node.tpdo[1].event_timer = 20
+    else:
+        node.tpdo[1].trans_type = 1
+    node.rpdo.save()
+    node.tpdo.save()
+    return True
+
+
+@pytest.mark.parametrize("path", FILES, ids=["ours", *(p.name for p in FILES[1:])])
+def test_basenode402_runs_the_emulated_drive(path):
+    run_basenode402(path)
+
+
+def run_basenode402(path: Path | None) -> str:
+    """The whole exercise on one dictionary (None: ours); returns what was run. Raises
+    AssertionError (or canopen's own error) where the drive departs from CiA 402/301."""
+    ch = channel()
+    dictionary = od.load(path, 1) if path is not None else od.object_dictionary(1)
+    with Cia402Emulator(node_ids=[1], channel=ch, eds=path, initial_positions={1: 1000}) as emulator:
+        network, node = _master(1, dictionary, ch)
+        try:
+            node.nmt.state = "PRE-OPERATIONAL"
+            remapped = False
+            try:
+                remapped = _remap(node)
+            except (canopen.SdoAbortedError, ValueError, KeyError):
+                pass  # a fixed mapping, or 0x607A not mappable: the state machine runs over SDO
+            node.setup_402_state_machine(read_pdos=not remapped)
+            if node.tpdo[1].enabled and (node.tpdo[1].trans_type or 0) <= 240:
+                network.sync.start(0.01)  # a synchronous TPDO: the master produces SYNC, as a real one does
+            node.nmt.state = "OPERATIONAL"
+            node.state = "SWITCH ON DISABLED"
+            node.state = "OPERATION ENABLED"
+            assert emulator[1].state.value == "OPERATION ENABLED"
+            if 0x6502 in dictionary and not node.is_op_mode_supported("PROFILED POSITION"):
+                with pytest.raises(TypeError, match="not suppported"):
+                    node.op_mode = "PROFILED POSITION"
+                return "refused by BaseNode402 itself: 0x6502 has no profile position mode"
+            node.op_mode = "PROFILED POSITION"
+            drive = emulator[1]
+            if od.find_variable(dictionary, 0x6081) is not None and dictionary[0x6081].writable:
+                # about 0.3 s for the first move, in the drive's own units
+                node.sdo[0x6081].raw = max(1, round(10_000 * drive.units.velocity))
+            # Profile position: a set-point without bit 5 while moving waits for the move to end.
+            _target(node, 1000 + 3000)
+            node.controlword = 0x1F  # enable operation + new set-point
+            _until(node, lambda word: word & SW_SETPOINT_ACK)
+            node.controlword = 0x0F
+            _target(node, 1000 + 1000)
+            moving = not node.check_statusword() & SW_TARGET_REACHED
+            node.controlword = 0x1F
+            _until(node, lambda word: word & SW_SETPOINT_ACK)
+            if moving:  # buffered, CiA 402's way, while the first move goes on
+                assert drive.target == 4000 and drive.buffered in (2000, None)
+            node.controlword = 0x0F
+            _until(node, lambda word: word & SW_TARGET_REACHED and drive.buffered is None)
+            _until(node, lambda word: word & SW_TARGET_REACHED and abs(drive.position_actual - 2000) <= 1)
+            # With bit 5 the new one replaces the move at once.
+            _target(node, 5000)
+            node.controlword = 0x3F
+            _until(node, lambda word: word & SW_SETPOINT_ACK)
+            assert drive.target == 5000 and drive.buffered is None
+            node.controlword = 0x2F
+            # Quick stop: option code 2 (ramp, then SWITCH ON DISABLED) where the drive takes it.
+            if od.find_variable(dictionary, 0x605A) is not None and dictionary[0x605A].writable:
+                node.sdo[0x605A].raw = 2
+                node.controlword = 0x02  # quick stop
+                _until(node, lambda word: node.state == "SWITCH ON DISABLED")
+            node.state = "OPERATION ENABLED"
+            # Fault and reset.
+            drive.inject_fault("overload")
+            _until(node, lambda word: node.is_faulted())
+            node.reset_from_fault()
+            assert node.state == "OPERATION ENABLED"
+            # Homing on the current position where the file offers it.
+            if drive.has(0x6098) and dictionary[0x6098].writable and 37 in drive.homing_methods \
+                    and (0x6502 not in dictionary or node.is_op_mode_supported("HOMING")):
+                node.sdo[0x607C].raw = 0
+                node.sdo[0x6098].raw = 37
+                assert node.homing(timeout=BACKSTOP_S)
+                assert drive.position_actual == 0
+                return "state machine, PDO remap, profile position, quick stop, fault reset, homing"
+            return "state machine, PDO remap, profile position, quick stop, fault reset"
+        finally:
+            network.sync.stop()
+            network.disconnect()
