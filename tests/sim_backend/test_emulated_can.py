@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -134,3 +136,29 @@ def test_homing_makes_the_reference_pose_read_its_angles(name, in_device, eds_di
             robot.arm.move_to(np.radians([80.0, 140.0]))
             truth, _ = world.arm.read()
             assert truth == pytest.approx(np.radians([80.0, 140.0]), abs=np.radians(0.5))
+
+
+# -- real vendors' files (the whole corpus: benchmarks/vendor_drives.py) ----------------------
+
+CORPUS = Path(__file__).parents[1] / "firmware_iface" / "data" / "vendor_eds"
+
+
+@pytest.mark.parametrize(("name", "velocity_unit"), [
+    ("maxon_epos2_347717.eds", "revolutions per minute"),  # rpm, SYNC-triggered TPDO, no 0x6502 default
+    ("faulhaber_mcbl3006.eds", "position units per second"),  # Windows-1252, SDO only, node guarding
+])
+def test_the_arm_moves_through_real_vendor_files_in_their_units(name, velocity_unit):
+    with _with_dictionary(CORPUS / name) as robot:
+        move_and_compare_with_the_sim(robot, [60.0, 130.0], atol_deg=0.05)
+        negotiated = robot.arm.negotiated()
+        assert negotiated["node1.units.velocity"].startswith(velocity_unit)
+        assert negotiated["node1.setpoint"].startswith("profile position, each new set-point changes the set")
+
+
+def test_a_vendor_drive_without_profile_position_is_refused_in_one_line_naming_node_and_object():
+    with _with_dictionary(CORPUS / "electric_rs06.eds") as robot:
+        with pytest.raises(DeviceFault) as caught:
+            robot.arm.configure()
+    said = caught.value.message
+    assert "node 1" in said and "0x6502 supported drive modes: profile position (bit 0) is not among them" in said
+    assert "\n" not in said
