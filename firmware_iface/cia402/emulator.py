@@ -84,7 +84,9 @@ FAULT_KINDS = {
     "overload": (EMCY_OVERLOAD, ERR_CURRENT),
     "following_error": (EMCY_FOLLOWING_ERROR, ERR_PROFILE),
 }
-_MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}  # mapping parameter -> its communication one
+PDOS = range(4)  # PDO 1-4 (CiA 301's predefined connection set), each served where the file has it
+# mapping parameter -> its communication one
+_MAPPING_PAIRS = {**{0x1600 + n: 0x1400 + n for n in PDOS}, **{0x1A00 + n: 0x1800 + n for n in PDOS}}
 # What the firmware answers from its state, not from what was stored: object -> attribute.
 _LIVE = {0x6041: "statusword", 0x6064: "position_actual", 0x6061: "mode", 0x603F: "error_code",
          0x1001: "error_register"}
@@ -233,8 +235,8 @@ class EmulatedDrive:
         self._host_heartbeat_at: float | None = None
         self._last_tick: float | None = None
         self._next_heartbeat = 0.0
-        self._next_tpdo = 0.0
-        self._last_tpdo: bytes | None = None
+        self._next_tpdo: dict[int, float] = {}  # by PDO number - 1
+        self._last_tpdo: dict[int, bytes] = {}
         self._syncs = 0
         self._guard_toggle = 0
         self._guarded_at: float | None = None  # the host's last guard request
@@ -355,8 +357,9 @@ class EmulatedDrive:
             if codec.cob_id_of(self.node_id, self.od_int(_MAPPING_PAIRS[index], 1)) is not None \
                     and self.node.nmt.state == "OPERATIONAL":
                 raise SdoAbortedError(ABORT_DEVICE_STATE)  # CiA 301: disable the PDO first
-            if subindex == 0 and value > 8:
-                raise SdoAbortedError(ABORT_PDO_TOO_LONG)
+            entries = sum(1 for sub in range(1, 9) if self.has(index, sub))
+            if subindex == 0 and value > min(8, entries):
+                raise SdoAbortedError(ABORT_PDO_TOO_LONG)  # more than the entries the drive has
             if subindex > 0 and value:
                 check_mapping_entry(od, self.node_id, value)
             if subindex > 0 and self.od_int(index, 0) != 0:
@@ -541,8 +544,9 @@ class EmulatedDrive:
     def on_nmt(self, command: int) -> None:
         if command == codec.NMT_START:
             self.node.nmt.state = "OPERATIONAL"
-            if self._event_driven():
-                self._send_tpdo(self._clock.now(), force=True)
+            for n in self._tpdos():
+                if self._event_driven(n):
+                    self._send_tpdo(self._clock.now(), force=True, numbers=(n,))
         elif command == codec.NMT_STOP:
             self.node.nmt.state = "STOPPED"
         elif command == codec.NMT_ENTER_PRE_OPERATIONAL:
@@ -580,10 +584,15 @@ class EmulatedDrive:
             return  # CiA 301: no SDO in STOPPED
         self.node.sdo.on_request(codec.SDO_RX_BASE + self.node_id, bytearray(data), 0.0)
 
-    def rpdo_cob_id(self) -> int | None:
-        if not self.has(0x1400, 1):
-            return None
-        return codec.cob_id_of(self.node_id, self.od_int(0x1400, 1))
+    def rpdo_number(self, can_id: int) -> int | None:
+        """Which of the drive's enabled RPDOs (0 for RPDO1) ``can_id`` is, if any."""
+        for n in PDOS:
+            if self.has(0x1400 + n, 1) and codec.cob_id_of(self.node_id, self.od_int(0x1400 + n, 1)) == can_id:
+                return n
+        return None
+
+    def _tpdos(self) -> list[int]:
+        return [n for n in PDOS if self.has(0x1800 + n, 1)]
 
     def on_guard_request(self) -> None:
         """Node guarding (CiA 301): answer the host's remote frame with the NMT state and the
@@ -596,30 +605,40 @@ class EmulatedDrive:
         self._guard_toggle ^= 0x80
 
     def on_sync(self) -> None:
-        """A SYNC: TPDO1 goes out on every n-th one for transmission types 1..240, and when
-        it changed for type 0."""
-        if self._event_driven() or self.node.nmt.state != "OPERATIONAL":
+        """A SYNC: each TPDO of transmission type 1..240 goes out on every n-th one, and one of
+        type 0 when it changed."""
+        if self.node.nmt.state != "OPERATIONAL":
             return
-        kind = self.setting(0x1800, 2)
         self._syncs += 1
-        if kind == 0 or self._syncs % kind == 0:
-            self._send_tpdo(self._clock.now(), force=kind != 0, synchronous=True)
+        for n in self._tpdos():
+            if self._event_driven(n):
+                continue
+            kind = self._pdo_setting(0x1800 + n, 2)
+            if kind == 0 or self._syncs % kind == 0:
+                self._send_tpdo(self._clock.now(), force=kind != 0, synchronous=True, numbers=(n,))
 
-    def _event_driven(self) -> bool:
-        return self.setting(0x1800, 2) >= 254
+    def _pdo_setting(self, index: int, sub: int) -> int:
+        """A PDO communication parameter, or what a drive without it does (PDO1's defaults)."""
+        return self.od_int(index, sub) if self.has(index, sub) else _OPTIONAL_DEFAULTS[(0x1800, sub)]
+
+    def _event_driven(self, n: int = 0) -> bool:
+        return self._pdo_setting(0x1800 + n, 2) >= 254
 
     def _mapping(self, index: int) -> tuple[codec.MappedObject, ...]:
         count = self.od_int(index, 0)
         if count > 8:
             raise Cia402FrameError(self.node_id, f"0x{index:04X} maps {count} objects")
+        missing = [s for s in range(1, count + 1) if not self.has(index, s)]
+        if missing:
+            raise Cia402FrameError(self.node_id, f"0x{index:04X} maps {count} objects, has no entry {missing[0]}")
         return tuple(codec.decode_mapping_entry(self.node_id, self.od_int(index, s))
                      for s in range(1, count + 1))
 
-    def on_rpdo(self, data: bytes) -> None:
+    def on_rpdo(self, data: bytes, n: int = 0) -> None:
         if self.node.nmt.state != "OPERATIONAL":
             return  # PDOs only count in OPERATIONAL
         try:
-            parts = codec.split_pdo(self.node_id, self._mapping(0x1600), data)
+            parts = codec.split_pdo(self.node_id, self._mapping(0x1600 + n), data)
         except Cia402FrameError:
             self._emcy(EMCY_PDO_LENGTH, self.error_register | ERR_COMMUNICATION | ERR_GENERIC)
             raise
@@ -645,21 +664,35 @@ class EmulatedDrive:
         if consumer & 0xFFFF and (consumer >> 16) & 0x7F == producer:
             self._host_heartbeat_at = self._clock.now()
 
-    def _send_tpdo(self, now: float, force: bool = False, synchronous: bool = False) -> None:
-        if self.node.nmt.state != "OPERATIONAL" or not self.has(0x1800, 1):
+    def _send_tpdo(self, now: float, force: bool = False, synchronous: bool = False,
+                   numbers: tuple[int, ...] | None = None) -> None:
+        """Each TPDO (``numbers``: those only) that is due: event-driven ones when their data
+        changed or their event timer ran out, SYNC-triggered ones only when ``synchronous``."""
+        if self.node.nmt.state != "OPERATIONAL":
             return
-        if not synchronous and not self._event_driven():
+        failed: Cia402FrameError | None = None
+        for n in numbers if numbers is not None else self._tpdos():
+            try:
+                self._send_one_tpdo(n, now, force, synchronous)
+            except Cia402FrameError as exc:
+                failed = exc  # this one's mapping is unusable; the others still go
+        if failed is not None:
+            raise failed
+
+    def _send_one_tpdo(self, n: int, now: float, force: bool, synchronous: bool) -> None:
+        comm = 0x1800 + n
+        if not self.has(comm, 1) or (not synchronous and not self._event_driven(n)):
             return  # a SYNC-triggered TPDO leaves only on SYNC
-        cob_id = codec.cob_id_of(self.node_id, self.od_int(0x1800, 1))
+        cob_id = codec.cob_id_of(self.node_id, self.od_int(comm, 1))
         if cob_id is None:
             return
-        frame = b"".join(self.node.get_data(m.index, m.subindex) for m in self._mapping(0x1A00))
-        event_timer = self.setting(0x1800, 5) / 1000.0
-        due = event_timer > 0 and now >= self._next_tpdo
-        if force or due or frame != self._last_tpdo:
+        frame = b"".join(self.node.get_data(m.index, m.subindex) for m in self._mapping(0x1A00 + n))
+        event_timer = (self.od_int(comm, 5) if self.has(comm, 5) else 0) / 1000.0
+        due = event_timer > 0 and now >= self._next_tpdo.get(n, 0.0)
+        if force or due or frame != self._last_tpdo.get(n):
             self._send(cob_id, frame)
-            self._last_tpdo = frame
-            self._next_tpdo = now + event_timer
+            self._last_tpdo[n] = frame
+            self._next_tpdo[n] = now + event_timer
 
     # -- time --------------------------------------------------------------------------------
 
@@ -964,5 +997,5 @@ class Cia402Emulator:
             if can_id == codec.SDO_RX_BASE + drive.node_id:
                 drive.on_sdo_request(data)
                 drive.on_sdo_processed()
-            elif can_id == drive.rpdo_cob_id():
-                drive.on_rpdo(data)
+            elif (number := drive.rpdo_number(can_id)) is not None:
+                drive.on_rpdo(data, number)

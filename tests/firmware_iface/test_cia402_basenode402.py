@@ -66,11 +66,15 @@ def _remap(node) -> bool:
     writable = all(node.object_dictionary[m][0].writable for m in (0x1600, 0x1A00) if m in node.object_dictionary)
     if not writable or 0x1600 not in node.object_dictionary or 0x1A00 not in node.object_dictionary:
         return False
-    for pdo, objects in ((node.rpdo[1], (0x6040, 0x607A)), (node.tpdo[1], (0x6041, 0x6064))):
+    for pdo, objects, base in ((node.rpdo[1], (0x6040, 0x607A), 0x200), (node.tpdo[1], (0x6041, 0x6064), 0x180)):
         pdo.clear()
         for index in objects:
             pdo.add_variable(index)
-        pdo.trans_type, pdo.enabled = 255, True
+        pdo.cob_id, pdo.trans_type, pdo.enabled = base + node.id, 255, True
+    for pdos in (node.rpdo, node.tpdo):  # the others off: this master uses PDO1 and SDO
+        for number, pdo in pdos.items():
+            if number > 1:
+                pdo.enabled = False
     # canopen's master takes a TPDO it hears regularly for a periodic one and then waits for
     # the next: an event timer keeps it coming, or, without one, SYNC does (type 1).
     if od.find_variable(node.object_dictionary, 0x1800, 5) is not None:
@@ -99,10 +103,10 @@ def run_basenode402(path: Path | None) -> str:
             remapped = False
             try:
                 remapped = _remap(node)
-            except (canopen.SdoAbortedError, ValueError, KeyError):
-                pass  # a fixed mapping, or 0x607A not mappable: the state machine runs over SDO
+            except (canopen.SdoAbortedError, ValueError, KeyError, canopen.ObjectDictionaryError):
+                pass  # a fixed mapping, too few entries, 0x607A not mappable: the drive's own PDOs
             node.setup_402_state_machine(read_pdos=not remapped)
-            if node.tpdo[1].enabled and (node.tpdo[1].trans_type or 0) <= 240:
+            if any(t.enabled and (t.trans_type or 0) <= 240 for t in node.tpdo.values()):
                 network.sync.start(0.01)  # a synchronous TPDO: the master produces SYNC, as a real one does
             node.nmt.state = "OPERATIONAL"
             node.state = "SWITCH ON DISABLED"
@@ -112,7 +116,11 @@ def run_basenode402(path: Path | None) -> str:
                 with pytest.raises(TypeError, match="not suppported"):
                     node.op_mode = "PROFILED POSITION"
                 return "refused by BaseNode402 itself: 0x6502 has no profile position mode"
-            node.op_mode = "PROFILED POSITION"
+            if 0x6502 in dictionary:
+                node.op_mode = "PROFILED POSITION"
+            else:  # BaseNode402's op_mode asks 0x6502 first; without it a master writes 0x6060 itself
+                node.sdo[0x6060].raw = 1
+                _until(node, lambda word: node.sdo[0x6061].raw == 1)
             drive = emulator[1]
             if od.find_variable(dictionary, 0x6081) is not None and dictionary[0x6081].writable:
                 # about 0.3 s for the first move, in the drive's own units
@@ -126,16 +134,19 @@ def run_basenode402(path: Path | None) -> str:
             moving = not node.check_statusword() & SW_TARGET_REACHED
             node.controlword = 0x1F
             _until(node, lambda word: word & SW_SETPOINT_ACK)
+            low, high = drive.limits  # a drive clamps to its software limits (0x607D)
             if moving:  # buffered, CiA 402's way, while the first move goes on
-                assert drive.target == 4000 and drive.buffered in (2000, None)
+                assert drive.target == min(max(4000, low), high), (drive.target, low, high, drive.received_targets)
+                assert drive.buffered in (min(max(2000, low), high), None), drive.buffered
             node.controlword = 0x0F
             _until(node, lambda word: word & SW_TARGET_REACHED and drive.buffered is None)
-            _until(node, lambda word: word & SW_TARGET_REACHED and abs(drive.position_actual - 2000) <= 1)
+            _until(node, lambda word: word & SW_TARGET_REACHED
+                   and abs(drive.position_actual - min(max(2000, low), high)) <= 1)
             # With bit 5 the new one replaces the move at once.
             _target(node, 5000)
             node.controlword = 0x3F
             _until(node, lambda word: word & SW_SETPOINT_ACK)
-            assert drive.target == 5000 and drive.buffered is None
+            assert drive.target == min(max(5000, low), high) and drive.buffered is None
             node.controlword = 0x2F
             # Quick stop: option code 2 (ramp, then SWITCH ON DISABLED) where the drive takes it.
             if od.find_variable(dictionary, 0x605A) is not None and dictionary[0x605A].writable:

@@ -31,7 +31,7 @@ def test_bring_up_moves_a_joint_and_says_what_it_adapted(name, eds_dir):
         pdo_by_sdo = notes["pdo"].startswith("SDO only")
         assert client.uses_pdo[1] is not pdo_by_sdo
         if pdo_by_sdo:  # consistent: the drive has neither PDO enabled
-            assert emulator[1].rpdo_cob_id() is None
+            assert emulator[1].rpdo_number(0x201) is None
             assert emulator[1].od_int(0x1800, 1) & 0x80000000
 
 
