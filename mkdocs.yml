@@ -40,6 +40,7 @@ nav:
       - The calibration wizard: calibration.md
       - Dynamixel X-series models: dynamixel-models.md
       - Feetech STS servos: feetech.md
+      - CiA 402 drives and their vendors' files: cia402-drives.md
   - Using it:
       - Reading the results: results.md
       - Glossary: glossary.md

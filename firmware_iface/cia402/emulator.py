@@ -25,10 +25,12 @@ import can
 import canopen
 from canopen.nmt import NmtSlave
 from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary.datatypes import INTEGER_TYPES
 from canopen.sdo import SdoAbortedError, SdoServer
 
 from . import codec
 from .clock import Clock, ManualClock, WallClock
+from .drive_units import DriveUnits, read_units
 from .errors import Cia402ConfigError, Cia402Error, Cia402FrameError
 from .faults import (
     EMCY_FOLLOWING_ERROR,
@@ -46,6 +48,7 @@ from .motion import ProfileMotion
 from .od import HOMING_ON_CURRENT_POSITION, INT32_MAX, INT32_MIN, find_variable, load, object_dictionary, sdo_variable
 from .statemachine import (
     AUTOMATIC,
+    CW_CHANGE_IMMEDIATELY,
     CW_HALT,
     CW_NEW_SETPOINT,
     CW_RELATIVE,
@@ -81,7 +84,9 @@ FAULT_KINDS = {
     "overload": (EMCY_OVERLOAD, ERR_CURRENT),
     "following_error": (EMCY_FOLLOWING_ERROR, ERR_PROFILE),
 }
-_MAPPING_PAIRS = {0x1600: 0x1400, 0x1A00: 0x1800}  # mapping parameter -> its communication one
+PDOS = range(4)  # PDO 1-4 (CiA 301's predefined connection set), each served where the file has it
+# mapping parameter -> its communication one
+_MAPPING_PAIRS = {**{0x1600 + n: 0x1400 + n for n in PDOS}, **{0x1A00 + n: 0x1800 + n for n in PDOS}}
 # What the firmware answers from its state, not from what was stored: object -> attribute.
 _LIVE = {0x6041: "statusword", 0x6064: "position_actual", 0x6061: "mode", 0x603F: "error_code",
          0x1001: "error_register"}
@@ -94,8 +99,32 @@ _OPTIONAL_DEFAULTS = {
     (0x6084, 0): 50000, (0x6065, 0): 2000, (0x605A, 0): 2, (0x1016, 1): 0, (0x1017, 0): 0,
     (0x100C, 0): 0, (0x100D, 0): 0, (0x1800, 5): 0, (0x1800, 2): 255, (0x607C, 0): 0,
 }
-QUICK_STOP_TO_DISABLED = (1, 2, 3, 4)  # option codes that end a quick stop switched off
+# What a drive of this profile holds in an object its file gives no default for (CiA 402 and
+# 301's reset values; 0x6502: profile position and homing, the modes this emulator runs).
+_PROFILE_DEFAULTS = {(0x6502, 0): 0x21, (0x6081, 0): 10000, (0x6083, 0): 50000, (0x6084, 0): 50000,
+                     (0x605A, 0): 2, (0x6065, 0): 2000, (0x607D, 1): INT32_MIN, (0x607D, 2): INT32_MAX}
+# The objects the drive's units are read from (``drive_units``): a write to one re-reads them.
+_UNIT_OBJECTS = frozenset((0x608B, 0x608C, 0x608D, 0x608E, 0x608F, 0x6091, 0x6092, 0x6093, 0x6096,
+                           0x6097, 0x60A8, 0x60A9, 0x60AA))
+# CiA 402's quick stop option codes 0-4 end in SWITCH ON DISABLED (0: the drive function is
+# disabled at once, 1-4: once stopped on a ramp); 5-8 stay in QUICK STOP ACTIVE.
+QUICK_STOP_TO_DISABLED = (0, 1, 2, 3, 4)
+SW_HOMING_ERROR = 0x2000  # statusword bit 13 in homing mode
 SYNC_COB_ID = 0x080
+
+
+def _supply_defaults(dictionary: ObjectDictionary) -> dict[tuple[int, int], int]:
+    """Give every integer variable without a default the value a drive of this profile holds
+    (``_PROFILE_DEFAULTS``, else 0), as a real drive answers every object it has; returns what
+    was given. canopen's server would answer such an object with abort 0x060A0023."""
+    supplied = {}
+    for index, obj in dictionary.indices.items():
+        variables = [obj] if isinstance(obj, ODVariable) else list(obj.subindices.values())
+        for var in variables:
+            if var.default is None and var.data_type in INTEGER_TYPES:
+                var.default = _PROFILE_DEFAULTS.get((index, var.subindex), 0)
+                supplied[(index, var.subindex)] = var.default
+    return supplied
 
 
 def _node_id(node: canopen.LocalNode) -> int:
@@ -154,13 +183,20 @@ class EmulatedDrive:
 
     def __init__(self, node_id: int, network: canopen.Network, clock: Clock,
                  faults: DriveFaults, initial_position: int = 0,
-                 dictionary: ObjectDictionary | None = None, encoder_offset: int = 0) -> None:
+                 dictionary: ObjectDictionary | None = None, encoder_offset: int = 0,
+                 counts_per_rev: int = 4096) -> None:
         self.node_id = node_id
         self.faults = faults
         self._clock = clock
         self._network = network
-        self.node = _DriveNode(node_id, self, dictionary if dictionary is not None
-                               else object_dictionary(node_id))
+        dictionary = dictionary if dictionary is not None else object_dictionary(node_id)
+        # (index, subindex) -> the value given to an integer object the file has no default for
+        self.supplied_defaults = _supply_defaults(dictionary)
+        if self.supplied_defaults:
+            logger.info("node %d: objects without a default in the dictionary hold %s", node_id,
+                        ", ".join(f"0x{i:04X}:{s}={v}" for (i, s), v in sorted(self.supplied_defaults.items())))
+        self.counts_per_rev = counts_per_rev
+        self.node = _DriveNode(node_id, self, dictionary)
         network.add_node(self.node)
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
@@ -175,6 +211,7 @@ class EmulatedDrive:
         self.motion = ProfileMotion(position=float(initial_position + self.encoder_offset))
         self.actual = float(initial_position + self.encoder_offset)
         self.target: int | None = None  # the set-point being followed; None holds position
+        self.buffered: int | None = None  # a set-point taken without bit 5 while moving
         self.controlword = 0
         self.mode = MODE_NONE
         self.error_code = 0
@@ -183,6 +220,7 @@ class EmulatedDrive:
         self.limit_active = False
         self.following_error = False
         self.homing_attained = False
+        self.homing_error = False
         self.homings = 0
 
         self.serial_number = node_id  # 0x1018:4, a knob: another drive, another serial
@@ -197,11 +235,12 @@ class EmulatedDrive:
         self._host_heartbeat_at: float | None = None
         self._last_tick: float | None = None
         self._next_heartbeat = 0.0
-        self._next_tpdo = 0.0
-        self._last_tpdo: bytes | None = None
+        self._next_tpdo: dict[int, float] = {}  # by PDO number - 1
+        self._last_tpdo: dict[int, bytes] = {}
         self._syncs = 0
         self._guard_toggle = 0
         self._guarded_at: float | None = None  # the host's last guard request
+        self.units = self._read_units()
 
     # -- object dictionary access -----------------------------------------------------------
 
@@ -230,6 +269,22 @@ class EmulatedDrive:
             return self.od_int(index, subindex)
         return _OPTIONAL_DEFAULTS[(index, subindex)]
 
+    def _read_units(self) -> DriveUnits:
+        def read(index: int, subindex: int) -> int | None:
+            return self.od_int(index, subindex) if self.has(index, subindex) else None
+        try:
+            return read_units(read, self.counts_per_rev)
+        except Cia402ConfigError:
+            return DriveUnits(counts_per_rev=self.counts_per_rev)  # the host refuses such a drive
+
+    def profile(self, index: int) -> float:
+        """Profile velocity, acceleration or deceleration in counts (per second, squared): the
+        drive's own units, as its factor group and SI-unit objects say, converted."""
+        if not self.has(index):
+            return _OPTIONAL_DEFAULTS[(index, 0)]
+        factor = self.units.velocity if index == 0x6081 else self.units.acceleration
+        return self.od_int(index) / factor
+
     @property
     def supported_modes(self) -> tuple[int, ...]:
         """Modes 0x6060 accepts: from 0x6502 where the drive has it (bit 0 profile position,
@@ -250,6 +305,7 @@ class EmulatedDrive:
             word |= SW_INTERNAL_LIMIT
         if self.mode == MODE_HOMING:
             word |= SW_HOMING_ATTAINED if self.homing_attained else 0
+            word |= SW_HOMING_ERROR if self.homing_error else 0
         elif self.setpoint_ack:
             word |= SW_SETPOINT_ACK
         if self.following_error:
@@ -289,6 +345,8 @@ class EmulatedDrive:
             self._react([(index, subindex, value)])
         if index not in _LIVE:
             self._stored[(index, subindex)] = value  # accepted: what canopen stores next
+        if index in _UNIT_OBJECTS:
+            self.units = self._read_units()
 
     def _validate_write(self, index: int, subindex: int, value: int) -> None:
         od = self.node.object_dictionary
@@ -299,17 +357,19 @@ class EmulatedDrive:
             if codec.cob_id_of(self.node_id, self.od_int(_MAPPING_PAIRS[index], 1)) is not None \
                     and self.node.nmt.state == "OPERATIONAL":
                 raise SdoAbortedError(ABORT_DEVICE_STATE)  # CiA 301: disable the PDO first
-            if subindex == 0 and value > 8:
-                raise SdoAbortedError(ABORT_PDO_TOO_LONG)
+            entries = sum(1 for sub in range(1, 9) if self.has(index, sub))
+            if subindex == 0 and value > min(8, entries):
+                raise SdoAbortedError(ABORT_PDO_TOO_LONG)  # more than the entries the drive has
             if subindex > 0 and value:
                 check_mapping_entry(od, self.node_id, value)
+            if subindex > 0 and self.od_int(index, 0) != 0:
+                raise SdoAbortedError(ABORT_DEVICE_STATE)  # CiA 301: entries change only while sub 0 is 0
         elif is_pdo_communication(index) and subindex == 1:
             # Stored, a bad identifier would stop the drive from recognising its own PDOs.
             check_cob_id(value, self.od_int(index, 1))
-        elif index == 0x6060 and value not in self.supported_modes:
+        elif (index == 0x6060 and value not in self.supported_modes) or \
+                (index == 0x6098 and value not in self.homing_methods):
             raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == 0x6098 and value not in HOMING_METHODS:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)  # only homing on the current position
 
     def _react(self, writes: list[tuple[int, int, int]]) -> None:
         # Targets and limits first, the controlword last: an RPDO carrying both a target and a
@@ -321,7 +381,7 @@ class EmulatedDrive:
                 self.received_targets.append(value)
             elif index == 0x6060:
                 self.mode = value
-                self.homing_attained = False
+                self.homing_attained = self.homing_error = False
             elif index == 0x1016:
                 self._host_heartbeat_at = None  # monitoring restarts with the next heartbeat
 
@@ -338,7 +398,20 @@ class EmulatedDrive:
             self._setpoint_handshake(controlword, previous)
         elif self.state == State.OPERATION_ENABLED and self.mode == MODE_HOMING \
                 and controlword & CW_NEW_SETPOINT and not previous & CW_NEW_SETPOINT:
-            self._home_here()
+            if self.od_int(0x6098) in HOMING_METHODS if self.has(0x6098) else True:
+                self._home_here()
+            else:
+                self.homing_error = True  # no switch or index pulse here to home on
+
+    @property
+    def homing_methods(self) -> frozenset[int] | range:
+        """The methods 0x6098 takes: those 0x60E3 lists where the drive has it, else every one
+        its file's range allows (CiA 402 numbers them -128..127). Only homing on the current
+        position (35, 37) runs; another ends in a homing error (statusword bit 13)."""
+        if self.has(0x60E3):
+            count = self.od_int(0x60E3, 0)
+            return frozenset(self.od_int(0x60E3, s) for s in range(1, count + 1) if self.has(0x60E3, s))
+        return range(-128, 128)
 
     def _home_here(self) -> None:
         """Homing on the current position (methods 35 / 37): where the joint stands now reads
@@ -348,7 +421,7 @@ class EmulatedDrive:
         self.actual += shift
         self.motion.position += shift
         self.motion.stop_here()
-        self.target = None
+        self.target = self.buffered = None
         self.homing_attained = True
         self.homings += 1
 
@@ -358,10 +431,10 @@ class EmulatedDrive:
         if new_state == State.OPERATION_ENABLED:
             # Enabling never makes the joint jump: the demand starts where the joint is.
             self.motion.position, self.motion.velocity = self.actual, 0.0
-            self.target = None
+            self.target = self.buffered = None
         elif new_state not in (State.QUICK_STOP_ACTIVE,):
             self.motion.stop_here()
-            self.target = None
+            self.target = self.buffered = None
             self.setpoint_ack = False
         if transition == "15":
             self.error_code, self.error_register, self.following_error = 0, 0, False
@@ -369,6 +442,10 @@ class EmulatedDrive:
         self.state = new_state
 
     def _setpoint_handshake(self, controlword: int, previous: int) -> None:
+        """Profile position's set-point handshake (CiA 402): on a rising bit 4 the target is
+        taken at once with bit 5 ("change set immediately") or when no move is in progress;
+        otherwise it waits in the one-deep buffer until the move in progress has ended (a
+        full buffer is not acknowledged)."""
         rising = controlword & CW_NEW_SETPOINT and not previous & CW_NEW_SETPOINT
         if rising:
             requested = self.od_int(0x607A)
@@ -380,7 +457,12 @@ class EmulatedDrive:
             self.limit_active = applied != requested
             if self.limit_active:
                 self.clamped_targets.append((requested, applied))
-            self.target = applied
+            if controlword & CW_CHANGE_IMMEDIATELY or self.target is None or self._target_reached():
+                self.target, self.buffered = applied, None
+            elif self.buffered is None:
+                self.buffered = applied
+            else:
+                return  # the buffer is full: no acknowledge until it frees
             self.setpoint_ack = True
         elif not controlword & CW_NEW_SETPOINT:
             self.setpoint_ack = False
@@ -436,7 +518,7 @@ class EmulatedDrive:
         """Put the state machine in ``state`` directly (tests of the transition table)."""
         self.state = state
         self.motion.stop_here()
-        self.target = None
+        self.target = self.buffered = None
 
     # -- frames ------------------------------------------------------------------------------
 
@@ -462,8 +544,9 @@ class EmulatedDrive:
     def on_nmt(self, command: int) -> None:
         if command == codec.NMT_START:
             self.node.nmt.state = "OPERATIONAL"
-            if self._event_driven():
-                self._send_tpdo(self._clock.now(), force=True)
+            for n in self._tpdos():
+                if self._event_driven(n):
+                    self._send_tpdo(self._clock.now(), force=True, numbers=(n,))
         elif command == codec.NMT_STOP:
             self.node.nmt.state = "STOPPED"
         elif command == codec.NMT_ENTER_PRE_OPERATIONAL:
@@ -477,11 +560,12 @@ class EmulatedDrive:
             if application or index < 0x2000:
                 del store[index]
         self._stored.clear()
+        self.units = self._read_units()
         if application:
             self.state, self.mode, self.controlword = State.NOT_READY_TO_SWITCH_ON, MODE_NONE, 0
             self.error_code = self.error_register = 0
             self.motion.stop_here()
-            self.target = None
+            self.target = self.buffered = None
         self._host_heartbeat_at = None
         self._guarded_at, self._guard_toggle, self._syncs = None, 0, 0
         self.boot()
@@ -500,10 +584,15 @@ class EmulatedDrive:
             return  # CiA 301: no SDO in STOPPED
         self.node.sdo.on_request(codec.SDO_RX_BASE + self.node_id, bytearray(data), 0.0)
 
-    def rpdo_cob_id(self) -> int | None:
-        if not self.has(0x1400, 1):
-            return None
-        return codec.cob_id_of(self.node_id, self.od_int(0x1400, 1))
+    def rpdo_number(self, can_id: int) -> int | None:
+        """Which of the drive's enabled RPDOs (0 for RPDO1) ``can_id`` is, if any."""
+        for n in PDOS:
+            if self.has(0x1400 + n, 1) and codec.cob_id_of(self.node_id, self.od_int(0x1400 + n, 1)) == can_id:
+                return n
+        return None
+
+    def _tpdos(self) -> list[int]:
+        return [n for n in PDOS if self.has(0x1800 + n, 1)]
 
     def on_guard_request(self) -> None:
         """Node guarding (CiA 301): answer the host's remote frame with the NMT state and the
@@ -516,30 +605,40 @@ class EmulatedDrive:
         self._guard_toggle ^= 0x80
 
     def on_sync(self) -> None:
-        """A SYNC: TPDO1 goes out on every n-th one for transmission types 1..240, and when
-        it changed for type 0."""
-        if self._event_driven() or self.node.nmt.state != "OPERATIONAL":
+        """A SYNC: each TPDO of transmission type 1..240 goes out on every n-th one, and one of
+        type 0 when it changed."""
+        if self.node.nmt.state != "OPERATIONAL":
             return
-        kind = self.setting(0x1800, 2)
         self._syncs += 1
-        if kind == 0 or self._syncs % kind == 0:
-            self._send_tpdo(self._clock.now(), force=kind != 0, synchronous=True)
+        for n in self._tpdos():
+            if self._event_driven(n):
+                continue
+            kind = self._pdo_setting(0x1800 + n, 2)
+            if kind == 0 or self._syncs % kind == 0:
+                self._send_tpdo(self._clock.now(), force=kind != 0, synchronous=True, numbers=(n,))
 
-    def _event_driven(self) -> bool:
-        return self.setting(0x1800, 2) >= 254
+    def _pdo_setting(self, index: int, sub: int) -> int:
+        """A PDO communication parameter, or what a drive without it does (PDO1's defaults)."""
+        return self.od_int(index, sub) if self.has(index, sub) else _OPTIONAL_DEFAULTS[(0x1800, sub)]
+
+    def _event_driven(self, n: int = 0) -> bool:
+        return self._pdo_setting(0x1800 + n, 2) >= 254
 
     def _mapping(self, index: int) -> tuple[codec.MappedObject, ...]:
         count = self.od_int(index, 0)
         if count > 8:
             raise Cia402FrameError(self.node_id, f"0x{index:04X} maps {count} objects")
+        missing = [s for s in range(1, count + 1) if not self.has(index, s)]
+        if missing:
+            raise Cia402FrameError(self.node_id, f"0x{index:04X} maps {count} objects, has no entry {missing[0]}")
         return tuple(codec.decode_mapping_entry(self.node_id, self.od_int(index, s))
                      for s in range(1, count + 1))
 
-    def on_rpdo(self, data: bytes) -> None:
+    def on_rpdo(self, data: bytes, n: int = 0) -> None:
         if self.node.nmt.state != "OPERATIONAL":
             return  # PDOs only count in OPERATIONAL
         try:
-            parts = codec.split_pdo(self.node_id, self._mapping(0x1600), data)
+            parts = codec.split_pdo(self.node_id, self._mapping(0x1600 + n), data)
         except Cia402FrameError:
             self._emcy(EMCY_PDO_LENGTH, self.error_register | ERR_COMMUNICATION | ERR_GENERIC)
             raise
@@ -565,21 +664,35 @@ class EmulatedDrive:
         if consumer & 0xFFFF and (consumer >> 16) & 0x7F == producer:
             self._host_heartbeat_at = self._clock.now()
 
-    def _send_tpdo(self, now: float, force: bool = False, synchronous: bool = False) -> None:
-        if self.node.nmt.state != "OPERATIONAL" or not self.has(0x1800, 1):
+    def _send_tpdo(self, now: float, force: bool = False, synchronous: bool = False,
+                   numbers: tuple[int, ...] | None = None) -> None:
+        """Each TPDO (``numbers``: those only) that is due: event-driven ones when their data
+        changed or their event timer ran out, SYNC-triggered ones only when ``synchronous``."""
+        if self.node.nmt.state != "OPERATIONAL":
             return
-        if not synchronous and not self._event_driven():
+        failed: Cia402FrameError | None = None
+        for n in numbers if numbers is not None else self._tpdos():
+            try:
+                self._send_one_tpdo(n, now, force, synchronous)
+            except Cia402FrameError as exc:
+                failed = exc  # this one's mapping is unusable; the others still go
+        if failed is not None:
+            raise failed
+
+    def _send_one_tpdo(self, n: int, now: float, force: bool, synchronous: bool) -> None:
+        comm = 0x1800 + n
+        if not self.has(comm, 1) or (not synchronous and not self._event_driven(n)):
             return  # a SYNC-triggered TPDO leaves only on SYNC
-        cob_id = codec.cob_id_of(self.node_id, self.od_int(0x1800, 1))
+        cob_id = codec.cob_id_of(self.node_id, self.od_int(comm, 1))
         if cob_id is None:
             return
-        frame = b"".join(self.node.get_data(m.index, m.subindex) for m in self._mapping(0x1A00))
-        event_timer = self.setting(0x1800, 5) / 1000.0
-        due = event_timer > 0 and now >= self._next_tpdo
-        if force or due or frame != self._last_tpdo:
+        frame = b"".join(self.node.get_data(m.index, m.subindex) for m in self._mapping(0x1A00 + n))
+        event_timer = (self.od_int(comm, 5) if self.has(comm, 5) else 0) / 1000.0
+        due = event_timer > 0 and now >= self._next_tpdo.get(n, 0.0)
+        if force or due or frame != self._last_tpdo.get(n):
             self._send(cob_id, frame)
-            self._last_tpdo = frame
-            self._next_tpdo = now + event_timer
+            self._last_tpdo[n] = frame
+            self._next_tpdo[n] = now + event_timer
 
     # -- time --------------------------------------------------------------------------------
 
@@ -589,8 +702,10 @@ class EmulatedDrive:
         if self.state in AUTOMATIC:
             self.state = AUTOMATIC[self.state][0]
         self._move(dt)
-        if self.state == State.QUICK_STOP_ACTIVE and self.motion.standing \
-                and self.setting(0x605A) in QUICK_STOP_TO_DISABLED:
+        if self.buffered is not None and self.state == State.OPERATION_ENABLED and self._target_reached():
+            self.target, self.buffered = self.buffered, None  # the move ended: the next one starts
+        if self.state == State.QUICK_STOP_ACTIVE and self.setting(0x605A) in QUICK_STOP_TO_DISABLED \
+                and (self.motion.standing or self.setting(0x605A) == 0):
             self._enter(State.SWITCH_ON_DISABLED, "12")  # the quick stop ends switched off
         self._supervise_host(now)
         self._produce_heartbeat(now)
@@ -609,8 +724,7 @@ class EmulatedDrive:
         else:
             self.motion.stop_here()
             return
-        self.motion.step(dt, target, self.setting(0x6081), self.setting(0x6083),
-                         self.setting(0x6084))
+        self.motion.step(dt, target, self.profile(0x6081), self.profile(0x6083), self.profile(0x6084))
         if not self.faults.stuck:
             self.actual = self.motion.position
         elif abs(self.motion.position - self.actual) > self.setting(0x6065):
@@ -717,7 +831,8 @@ class Cia402Emulator:
                  clock: Clock | None = None, seed: int = 0,
                  initial_positions: Mapping[int, int] | None = None,
                  settle_on_frame: bool = False, eds: str | Path | None = None,
-                 encoder_offsets: Mapping[int, int] | None = None, **bus_kwargs: Any) -> None:
+                 encoder_offsets: Mapping[int, int] | None = None,
+                 counts_per_rev: int | Mapping[int, int] = 4096, **bus_kwargs: Any) -> None:
         self.node_ids = tuple(node_ids)
         if not self.node_ids or len(set(self.node_ids)) != len(self.node_ids) \
                 or not all(1 <= n <= 127 for n in self.node_ids):
@@ -731,6 +846,11 @@ class Cia402Emulator:
         self._seed = seed
         self._initial = dict(initial_positions or {})
         self._offsets = dict(encoder_offsets or {})
+        # The motor's encoder increments per revolution, for drives whose units are revolutions
+        # (rpm) and whose dictionary has no 0x608F to say it.
+        self._counts_per_rev = counts_per_rev
+        self.tick_errors = 0  # faults inside a tick, each logged; the ticking goes on
+        self.last_tick_error: BaseException | None = None
         self.eds = Path(eds) if eds is not None else None
         if self.eds is not None:
             load(self.eds)  # refused here, naming the file, not in every drive
@@ -756,9 +876,11 @@ class Cia402Emulator:
             for node_id in self.node_ids:
                 faults = DriveFaults(seed=self._seed * 1000 + node_id)
                 dictionary = load(self.eds, node_id) if self.eds is not None else None
+                per_rev = self._counts_per_rev if isinstance(self._counts_per_rev, int) \
+                    else self._counts_per_rev.get(node_id, 4096)
                 self.drives[node_id] = EmulatedDrive(node_id, self.network, self.clock, faults,
                                                      self._initial.get(node_id, 0), dictionary,
-                                                     self._offsets.get(node_id, 0))
+                                                     self._offsets.get(node_id, 0), per_rev)
             self.network.connect()
             if self.network.notifier is not None:
                 self.network.notifier.add_listener(_RemoteFrames(self))
@@ -793,14 +915,27 @@ class Cia402Emulator:
             self.step()
 
     def step(self) -> None:
+        """One tick of every drive."""
         with self.lock:
             self._tick_locked()
 
     def _tick_locked(self) -> None:
+        """A fault inside one drive's tick is counted (``tick_errors``) and logged with its
+        traceback; the other drives tick on, and so does it next time: heartbeats and motion
+        never stop silently."""
         now = self.clock.now()
         for drive in self.drives.values():
-            if not drive.faults.bus_off:
+            if drive.faults.bus_off:
+                continue
+            try:
                 drive.tick(now)
+            except Exception as exc:  # whatever a drive's tick raises, the bus lives on
+                self.tick_errors += 1
+                first = self.last_tick_error is None or repr(exc) != repr(self.last_tick_error)
+                self.last_tick_error = exc
+                if first:  # with its traceback once; a fault that repeats every tick is counted
+                    logger.exception("CiA 402 emulator: node %d's tick failed (%d so far)", drive.node_id,
+                                     self.tick_errors)
 
     def advance(self, dt: float) -> None:
         """Move a manual clock forward in ticks of ``TICK_S``, running the drives each tick."""
@@ -862,5 +997,5 @@ class Cia402Emulator:
             if can_id == codec.SDO_RX_BASE + drive.node_id:
                 drive.on_sdo_request(data)
                 drive.on_sdo_processed()
-            elif can_id == drive.rpdo_cob_id():
-                drive.on_rpdo(data)
+            elif (number := drive.rpdo_number(can_id)) is not None:
+                drive.on_rpdo(data, number)
