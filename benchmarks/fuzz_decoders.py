@@ -107,9 +107,9 @@ from bench_result import Result, Row, add_json_option, write  # noqa: E402
 from firmware_iface.dynamixel import protocol  # noqa: E402
 from firmware_iface.dynamixel.control_table import X_SERIES_TABLE  # noqa: E402
 from firmware_iface.dynamixel.emulator import DynamixelChainEmulator  # noqa: E402
-from firmware_iface.dynamixel.emulator import ManualClock as DxlClock  # noqa: E402
 from firmware_iface.dynamixel.errors import DynamixelError  # noqa: E402
 from firmware_iface.dynamixel.protocol import HEADER, Packet, PacketDecoder  # noqa: E402
+from hal.clock import ManualClock as DxlClock  # noqa: E402
 from hal.config_schema import ConfigError  # noqa: E402
 
 DEFAULT_N = 100_000
@@ -836,8 +836,9 @@ def _cia402() -> Any:
     """The CiA 402 modules, imported when a CiA 402 decoder runs (python-can, canopen)."""
     import can
 
-    from firmware_iface.cia402 import Cia402Client, Cia402Emulator, JointScaling, ManualClock, codec, default_joints, od
+    from firmware_iface.cia402 import Cia402Client, Cia402Emulator, JointScaling, codec, default_joints, od
     from firmware_iface.cia402.errors import Cia402Error
+    from hal.clock import ManualClock
 
     return can, Cia402Client, Cia402Emulator, JointScaling, ManualClock, codec, default_joints, od, Cia402Error
 

@@ -36,8 +36,9 @@ from typing import Any
 import can
 import numpy as np
 
-from firmware_iface.cia402 import Cia402Client, Cia402Emulator, ManualClock, State
+from firmware_iface.cia402 import Cia402Client, Cia402Emulator, State
 from firmware_iface.cia402.client import JointScaling
+from hal.clock import ManualClock
 from hal.lab.cia402_arm import Cia402Arm
 from hal.registry import Robot, RobotSpec
 from hal.safety import SafeArm

@@ -2,7 +2,7 @@
 emulator and host client. Imports nothing of ours outside this package."""
 
 from .client import Cia402Client, JointSpec, default_joints
-from .clock import ManualClock, WallClock
+from .clock import WallClock
 from .emulator import Cia402Emulator, EmulatedDrive
 from .errors import (
                      Cia402CommandError,
@@ -29,5 +29,5 @@ __all__ = [
     "Cia402Emulator", "Cia402Error", "Cia402FaultError", "Cia402FrameError",
     "Cia402HeartbeatError", "Cia402LimitError", "Cia402SdoError", "Cia402SdoTimeoutError",
     "Cia402StateError", "Cia402TimeoutError", "DriveFaults", "EmulatedDrive", "JointScaling",
-    "JointSpec", "ManualClock", "State", "WallClock", "default_joints", "eds_text", "write_eds",
+    "JointSpec", "State", "WallClock", "default_joints", "eds_text", "write_eds",
 ]

@@ -2,7 +2,7 @@
 
 from .client import ClientStats, DynamixelClient, PingResult
 from .control_table import X_SERIES_TABLE
-from .emulator import DynamixelChainEmulator, ManualClock
+from .emulator import DynamixelChainEmulator
 from .errors import (
     ChecksumError,
     DynamixelError,
@@ -27,7 +27,6 @@ __all__ = [
     "DynamixelError",
     "HardwareAlert",
     "LineFaults",
-    "ManualClock",
     "ModelSpec",
     "PacketError",
     "PingResult",

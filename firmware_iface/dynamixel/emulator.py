@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
-from firmware_iface.serial_bus.pty_server import ManualClock, PtyChainServer
+from firmware_iface.serial_bus.pty_server import PtyChainServer
 
 from .chain import REPLY_LEVELS, ServoChain
 from .errors import RESULT_FAIL, ChecksumError
@@ -20,7 +20,7 @@ from .protocol import BROADCAST_ID, Packet, PacketDecoder
 from .records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
 from .servo_model import HW_OVERLOAD_BIT, EmulatedServo
 
-__all__ = ["DynamixelChainEmulator", "ManualClock"]
+__all__ = ["DynamixelChainEmulator"]
 
 
 class DynamixelChainEmulator(PtyChainServer):

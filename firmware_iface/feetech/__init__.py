@@ -11,7 +11,6 @@ from firmware_iface.serial_bus.errors import (
     TransientError,
 )
 from firmware_iface.serial_bus.faults import LineFaults
-from firmware_iface.serial_bus.pty_server import ManualClock
 
 from .client import FeetechClient, PingResult
 from .emulator import FeetechChainEmulator
@@ -28,7 +27,6 @@ __all__ = [
     "FeetechClient",
     "HardwareAlert",
     "LineFaults",
-    "ManualClock",
     "ModelSpec",
     "PacketError",
     "PingResult",

@@ -24,19 +24,6 @@ from .faults import LineFaults
 logger = logging.getLogger(__name__)
 
 
-class ManualClock:
-    """A clock tests advance by hand, so the motion model is deterministic."""
-
-    def __init__(self, start: float = 0.0) -> None:
-        self.now = start
-
-    def __call__(self) -> float:
-        return self.now
-
-    def advance(self, seconds: float) -> None:
-        self.now += seconds
-
-
 class FrameDecoder(Protocol):
     """A protocol's streaming decoder, as the line needs it."""
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_iface.dynamixel import DynamixelChainEmulator, DynamixelClient, LineFaults, ManualClock
+from firmware_iface.dynamixel import DynamixelChainEmulator, DynamixelClient, LineFaults
+from hal.clock import ManualClock
 
 IDS = [1, 2, 3, 4, 5, 6]
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import can
 import pytest
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
+from firmware_iface.cia402 import Cia402Emulator, State
 from firmware_iface.cia402.statemachine import SW_INTERNAL_LIMIT, SW_SETPOINT_ACK, SW_TARGET_REACHED
+from hal.clock import ManualClock
 
 from .cia402_helpers import channel, sdo_download, sdo_upload
 

@@ -9,9 +9,10 @@ import struct
 import can
 import pytest
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
+from firmware_iface.cia402 import Cia402Emulator, State
 from firmware_iface.cia402.logs import RecentLog
 from firmware_iface.cia402.statemachine import SW_HOMING_ATTAINED
+from hal.clock import ManualClock
 
 from .cia402_helpers import channel, sdo_download, sdo_reply, sdo_upload, write_dictionary
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import can
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock
+from firmware_iface.cia402 import Cia402Emulator
+from hal.clock import ManualClock
 
 from .cia402_helpers import channel, sdo_reply, sdo_upload
 

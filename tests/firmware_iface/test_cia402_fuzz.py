@@ -8,8 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_iface.cia402 import Cia402Emulator, Cia402Error, ManualClock, State, codec
+from firmware_iface.cia402 import Cia402Emulator, Cia402Error, State, codec
 from firmware_iface.cia402.statemachine import state_from_statusword
+from hal.clock import ManualClock
 
 from .cia402_helpers import channel, emulated_arm, sdo_download, sdo_upload
 

@@ -8,8 +8,9 @@ import can
 import pytest
 from canopen.objectdictionary import ObjectDictionaryError
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock
+from firmware_iface.cia402 import Cia402Emulator
 from firmware_iface.cia402.errors import Cia402SdoTimeoutError
+from hal.clock import ManualClock
 
 from .cia402_helpers import JOINTS, FastClient, channel, sdo_download, sdo_upload
 

@@ -9,9 +9,10 @@ import math
 import can
 import pytest
 
-from firmware_iface.cia402 import Cia402Client, Cia402LimitError, Cia402TimeoutError, ManualClock
+from firmware_iface.cia402 import Cia402Client, Cia402LimitError, Cia402TimeoutError
 from firmware_iface.cia402.setpoints import CW_ENABLED, Setpoints
 from firmware_iface.cia402.statemachine import CW_NEW_SETPOINT, SW_SETPOINT_ACK
+from hal.clock import ManualClock
 
 from .cia402_helpers import JOINTS, channel, emulated_arm, wait_for
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 from canopen.profiles.p402 import State402
 
-from firmware_iface.cia402 import Cia402Emulator, ManualClock, State
+from firmware_iface.cia402 import Cia402Emulator, State
 from firmware_iface.cia402.statemachine import CONTROLWORD, TRANSITIONS, Command, next_command, state_from_statusword
+from hal.clock import ManualClock
 
 from .cia402_helpers import channel, sdo_download
 

@@ -6,8 +6,9 @@ import struct
 
 import pytest
 
-from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults, ManualClock, protocol
+from firmware_iface.dynamixel import DynamixelChainEmulator, LineFaults, protocol
 from firmware_iface.dynamixel.protocol import Packet, PacketDecoder
+from hal.clock import ManualClock
 
 
 @pytest.fixture

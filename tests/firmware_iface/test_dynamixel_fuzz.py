@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 from firmware_iface.dynamixel import protocol
 from firmware_iface.dynamixel.client import DynamixelClient
 from firmware_iface.dynamixel.control_table import X_SERIES_TABLE
-from firmware_iface.dynamixel.emulator import DynamixelChainEmulator, ManualClock
+from firmware_iface.dynamixel.emulator import DynamixelChainEmulator
 from firmware_iface.dynamixel.errors import DynamixelError
 from firmware_iface.dynamixel.protocol import Packet, PacketDecoder
+from hal.clock import ManualClock
 
 FUZZ = settings(max_examples=150, deadline=None)
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_iface.feetech import FeetechChainEmulator, FeetechClient, HardwareAlert, LineFaults, ManualClock
+from firmware_iface.feetech import FeetechChainEmulator, FeetechClient, HardwareAlert, LineFaults
 from firmware_iface.feetech.memory_table import LOCKED
 from firmware_iface.serial_bus.errors import ResponseTimeout
+from hal.clock import ManualClock
 
 IDS = [1, 2, 3]
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_iface.feetech import FeetechChainEmulator, ManualClock, protocol
+from firmware_iface.feetech import FeetechChainEmulator, protocol
 from firmware_iface.feetech.protocol import PacketDecoder
+from hal.clock import ManualClock
 
 _instructions = st.sampled_from(sorted(protocol.INSTRUCTION_NAMES)) | st.integers(0, 255)
 _packets = st.builds(

@@ -22,9 +22,10 @@ from hypothesis import strategies as st
 from firmware_iface.dynamixel import protocol
 from firmware_iface.dynamixel.client import DynamixelClient
 from firmware_iface.dynamixel.control_table import X_SERIES_TABLE
-from firmware_iface.dynamixel.emulator import DynamixelChainEmulator, ManualClock
+from firmware_iface.dynamixel.emulator import DynamixelChainEmulator
 from firmware_iface.dynamixel.errors import DynamixelError, StatusError
 from firmware_iface.dynamixel.protocol import PacketDecoder
+from hal.clock import ManualClock
 from hal.config_schema import ConfigError
 from tests.pointing.run_helpers import checkpoint_meta
 from tests.timing import wait_until

@@ -11,9 +11,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_iface.cia402 import Cia402Emulator, JointScaling, ManualClock, State
+from firmware_iface.cia402 import Cia402Emulator, JointScaling, State
 from firmware_iface.cia402.statemachine import SW_SETPOINT_ACK
 from hal import registry
+from hal.clock import ManualClock
 from hal.config_schema import ConfigError, validate
 from hal.errors import DeviceFault, NotEnabledError, UnsafeCommandError
 from hal.lab.can_robot import Options, open_arm, open_robot
