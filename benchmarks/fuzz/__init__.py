@@ -1,0 +1,1 @@
+"""The fuzz campaign (`benchmarks/fuzz_decoders.py`), one module per family of decoders."""
