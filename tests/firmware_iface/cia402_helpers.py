@@ -14,6 +14,7 @@ from canopen.objectdictionary import ObjectDictionary
 
 from firmware_iface.cia402 import Cia402Client, Cia402Emulator, JointScaling, default_joints
 from firmware_iface.cia402.od import build, write_eds
+from tests.timing import BACKSTOP_S, scaled, wait_until
 
 SCALING = JointScaling(counts_per_rev=4096, gear_ratio=100.0)
 JOINTS = default_joints(SCALING)
@@ -23,16 +24,17 @@ START_COUNTS = {n: SCALING.to_counts(r) for n, r in START_RAD.items()}
 
 
 class FastClient(Cia402Client):
-    """Timeouts shortened the supported way, through the class attributes."""
+    """Timeouts shortened the supported way, through the class attributes: real-time ones the
+    emulated drives' threads must keep, so stretched by the suite's one knob (tests.timing)."""
 
-    SDO_TIMEOUT = 0.05
-    BOOTUP_TIMEOUT = 0.5
-    STATE_TIMEOUT = 0.5
-    SETPOINT_ACK_TIMEOUT = 0.3
-    DRIVE_HEARTBEAT_MS = 30
-    HEARTBEAT_TIMEOUT = 0.2
-    HOST_HEARTBEAT_PERIOD = 0.03
-    CONSUMER_TIMEOUT_MS = 150
+    SDO_TIMEOUT = scaled(0.05)
+    BOOTUP_TIMEOUT = scaled(0.5)
+    STATE_TIMEOUT = scaled(0.5)
+    SETPOINT_ACK_TIMEOUT = scaled(0.3)
+    DRIVE_HEARTBEAT_MS = round(scaled(30))
+    HEARTBEAT_TIMEOUT = scaled(0.2)
+    HOST_HEARTBEAT_PERIOD = scaled(0.03)
+    CONSUMER_TIMEOUT_MS = round(scaled(150))
 
 
 def channel() -> str:
@@ -84,13 +86,9 @@ def sdo_reply(emulator, host, request: bytes, node_id: int = 1) -> bytes:
     return bytes(msg.data)
 
 
-def wait_for(predicate: Callable[[], bool], timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
+def wait_for(predicate: Callable[[], bool], timeout: float = BACKSTOP_S) -> bool:
+    """Until the emulator's thread makes `predicate` true; `timeout` is only a backstop."""
+    return wait_until(predicate, timeout)
 
 
 # -- a matrix of object dictionaries: ours, and ours with the traits of real drives ----------

@@ -23,6 +23,7 @@ from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec
 from tests.hal.conftest import SAFETY, SPEC
+from tests.timing import BACKSTOP_S, wait_until
 
 IDS = (1, 2, 3, 4, 5, 6)
 # J2 mounted the other way round, with an offset: both directions of the mapping are used.
@@ -55,15 +56,20 @@ def active(drives):
     return drives
 
 
-def _wait_fault(safe, within_s: float = 8.0) -> DeviceFault:
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
+def _wait_fault(safe) -> DeviceFault:
+    """The DeviceFault the arm's reads raise once the drives' fault reaches it."""
+    faults: list[DeviceFault] = []
+
+    def faulted() -> bool:
         try:
             safe.read()
         except DeviceFault as fault:
-            return fault
-        time.sleep(0.01)
-    raise AssertionError("no DeviceFault")
+            faults.append(fault)
+            return True
+        return False
+
+    assert wait_until(faulted, poll_s=0.01), "no DeviceFault"
+    return faults[0]
 
 
 def _stopped(emulator, but: int) -> None:
@@ -91,8 +97,8 @@ def test_activation_enables_in_profile_position_without_a_jump(drives):
     before = safe.read().positions
     safe.activate()
     assert all(emulator[n].state == State.OPERATION_ENABLED and emulator[n].mode == 1 for n in IDS)
-    time.sleep(0.1)
-    assert np.allclose(safe.read().positions, before, atol=math.radians(0.05))
+    for _ in range(20):  # the drives' next positions, each read polling the bus: none has jumped
+        assert np.allclose(safe.read().positions, before, atol=math.radians(0.05))
     result = safe.move_to(np.radians([50.0, 150.0]))
     assert np.allclose(result.state.positions, np.radians([50.0, 150.0]), atol=SAFETY.arrival_tolerance)
 
@@ -143,10 +149,8 @@ def test_host_heartbeat_lost_faults_the_drives(active):
     emulator, arm, safe, channel = active
     # CiA 301: a consumer monitors only after its producer's first heartbeat; a loaded machine
     # may get here before the host's first one arrived, and then nothing is lost to notice.
-    deadline = time.monotonic() + 8.0
-    while not all(emulator[n].monitoring_host for n in IDS) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert all(emulator[n].monitoring_host for n in IDS), "the drives never heard the host's heartbeat"
+    assert wait_until(lambda: all(emulator[n].monitoring_host for n in IDS)), \
+        "the drives never heard the host's heartbeat"
     arm.client.stop_host_heartbeat()
     fault = _wait_fault(safe)
     assert "EMCY 0x8130" in fault.message and channel in fault.message, fault.message
@@ -288,14 +292,12 @@ def test_a_newer_set_point_waits_for_the_acknowledge_and_only_the_latest_goes_ou
     assert SCALINGS[0].to_counts(math.radians(73.0)) not in sent
 
 
-def wait_for_drive(predicate, arm, within_s: float = 1.0) -> bool:
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
+def wait_for_drive(predicate, arm) -> bool:
+    """Until the drive shows `predicate`, the arm polling its handshakes meanwhile."""
+    def polled() -> bool:
         arm.poll()
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return False
+        return predicate()
+    return wait_until(polled)
 
 
 def test_a_write_after_a_stop_is_refused_and_never_re_enables_the_drives(active):
