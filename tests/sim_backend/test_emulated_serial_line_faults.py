@@ -41,13 +41,16 @@ def test_repeated_resumes_of_a_run_on_a_lossy_line_always_finish(tmp_path, fault
     # fault_seed 1 stops the first session in stage (a); the sessions after it draw their own
     config = quick_config(tmp_path, LINE + "drop_p = 0.0015\nretries = 0\nfault_seed = 1\n")
     run = tmp_path / "run"
-    done = pointing("run", "--backend", "serial-emu", "--config", str(config), "--out", str(run))
+    start = ("run", "--backend", "serial-emu", "--config", str(config), "--out", str(run))
+    done = pointing(*start)
     sessions = 1
     while done.returncode != 0 and sessions < MAX_SESSIONS:
         assert done.returncode == 1, done.stderr
         last = done.stderr.strip().splitlines()[-1]
         assert last.startswith("pointing: device error: serial-emu-arm ") and "after 0 retries" in last, last
-        done = pointing("run", "--resume", str(run))
+        # A fault before the first checkpoint (a late reply at bring-up, on a busy machine)
+        # leaves nothing to resume: the run begins again in the same directory.
+        done = pointing("run", "--resume", str(run)) if (run / "checkpoint.npz").exists() else pointing(*start)
         sessions += 1
     assert done.returncode == 0, f"not finished after {sessions} sessions: {done.stderr[-500:]}"
     assert sessions > 1, "no fault struck: the line was not lossy enough to test anything"
