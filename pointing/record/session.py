@@ -143,8 +143,13 @@ class SessionRecorder:
             raise self._unwritable(_WriteFailures.first)
 
     def _unwritable(self, reason: str) -> ConfigError:
-        said = next((words for words in ("File too large", "No space left on device") if words in reason),
-                    reason[-120:])
+        # The writer's words vary (the OS's "File too large", Rust's "file too large (os error
+        # 27)"): what the lab must do is the same, so it is said the same way.
+        lowered = reason.lower()
+        said = next((words for words, signs in (("File too large", ("file too large", "os error 27")),
+                                                 ("No space left on device", ("no space left", "os error 28",
+                                                                              "storage full")))
+                     if any(sign in lowered for sign in signs)), reason[-120:])
         return ConfigError(str(self.path), "", f"cannot be written ({said}); make room or raise the file-size "
                            "limit, then `pointing run --resume` the run: it goes on from its last checkpoint")
 

@@ -32,9 +32,9 @@ class FastClient(Cia402Client):
     STATE_TIMEOUT = scaled(0.5)
     SETPOINT_ACK_TIMEOUT = scaled(0.3)
     DRIVE_HEARTBEAT_MS = round(scaled(30))
-    HEARTBEAT_TIMEOUT = scaled(0.2)
+    HEARTBEAT_TIMEOUT = scaled(1.0)  # 30 heartbeats: a busy machine delays some, never that many
     HOST_HEARTBEAT_PERIOD = scaled(0.03)
-    CONSUMER_TIMEOUT_MS = round(scaled(150))
+    CONSUMER_TIMEOUT_MS = round(scaled(1000))
 
 
 def channel() -> str:

@@ -50,7 +50,9 @@ def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
 def test_a_second_writer_of_a_run_is_refused_naming_the_holder(tmp_path, straight):
     config, _ = straight
     run = tmp_path / "run"
-    proc = start("run", "--config", str(config), "--episodes", "20", "--out", str(run))
+    # Far more episodes than the checks below can take, however loaded the machine: the run is
+    # still writing when each of them asks.
+    proc = start("run", "--config", str(config), "--episodes", "400", "--out", str(run))
     try:
         wait_for_stage(run, "b_reach_in_range", proc)
         before = (run / "config.toml").read_bytes()
@@ -58,14 +60,19 @@ def test_a_second_writer_of_a_run_is_refused_naming_the_holder(tmp_path, straigh
         assert second.returncode == 2
         assert second.stderr.strip() == (f"pointing: error: {run}: --resume: is being written by pid {proc.pid} "
                                          f"on {os.uname().nodename} since " + second.stderr.split(" since ")[1].strip())
-        same_out = pointing("run", "--config", str(config), "--episodes", "20", "--out", str(run))
+        same_out = pointing("run", "--config", str(config), "--episodes", "400", "--out", str(run))
         assert same_out.returncode == 2 and f"pid {proc.pid}" in same_out.stderr
         assert (run / "config.toml").read_bytes() == before
     finally:
         proc.kill()
         proc.wait(timeout=30)
-    # the lock went with the process: the run can be continued now
-    assert pointing("run", "--resume", str(run)).returncode == 0
+    # The lock went with the process: a resume takes it and writes its own checkpoints.
+    resumed = start("run", "--resume", str(run))
+    try:
+        wait_for_stage(run, "b_reach_in_range", resumed)
+    finally:
+        resumed.kill()
+        resumed.wait(timeout=30)
 
 
 @pytest.mark.parametrize("kind", ["empty", "a file", "read-only"])

@@ -62,7 +62,8 @@ def test_no_tick_changes_what_it_learned_before_its_last_io(tmp_path, monkeypatc
 
     def watched(*args, **kwargs):
         robot = open_robot(*args, **kwargs)
-        for device, names in ((robot.arm, ("move_to", "read", "command")), (robot.camera, ("read", "read_latest")),
+        for device, names in ((robot.arm, ("move_to", "read", "command")),
+                              (robot.camera, ("read", "read_latest", "read_latest_coloured")),
                               (robot.demonstrator, ("place", "watch"))):
             for name in names:
                 setattr(device, name, checking(getattr(device, name)))
@@ -73,7 +74,8 @@ def test_no_tick_changes_what_it_learned_before_its_last_io(tmp_path, monkeypatc
     config = load(short_config(tmp_path))
     outcome = Runner(config, RunDirectory(tmp_path / "run")).start()
     assert outcome.metrics["finished"] and outcome.metrics["pointing"]["episodes"] == 2
-    assert checked["ticks"] > 200 and checked["calls"] > 3 * checked["ticks"]
+    # (a look is one camera call: read_latest no longer goes through read)
+    assert checked["ticks"] > 200 and checked["calls"] > 2 * checked["ticks"]
 
 
 # --- putting the world back where no snapshot can ------------------------------------------------
