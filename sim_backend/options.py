@@ -87,8 +87,8 @@ class Options(Strict):
     )
 
     reaction_tolerance_deg: float | None = Field(
-        None, gt=0.0, le=45.0,
-        description="the scripted demonstrator reacts when the angle at the eye is within this; unset = pointing.angle_tolerance_deg (ours)",
+        1.5, gt=0.0, le=45.0,
+        description="the scripted demonstrator reacts when the angle at the eye is within this: 1.5, a gesture that plainly points, while pointing success is judged at pointing.angle_tolerance_deg; unset or 3.0 = the first gesture the judge would pass (ours; docs/ARCHITECTURE.md, departure 7)",
     )
 
     fail_camera_at_tick: int | None = Field(

@@ -23,7 +23,15 @@ Our reading (docs/ARCHITECTURE.md, "How we read the paper"):
   limits; + increases the joint angle (the paper's "clockwise" depends on the view).
 * Reward 1 / max(d, 1), so touching the target cannot divide by zero and pays at most 1.
 * Boltzmann probabilities use a max-subtracted softmax, so no temperature overflows.
-* Low temperature 1e-3, high 100; Q starts at zero.
+* Low temperature 1e-3, high 100.
+* Where the paper is silent (docs/ARCHITECTURE.md, departure 6): Q starts at `q_initial`
+  (1.0, above any value a move can earn: r <= 1 and gamma = 0.1 give Q < 1.12 only through
+  untried successors, and about r otherwise), so at the low temperature every action of a
+  state is tried once before the best is kept; with 0.0 the first action tried in a state
+  earns r > 0 and is chosen for ever after. With `executable_only`, an action a joint limit
+  would clamp to no motion at all is not "an executable action of the robotic arm" (the
+  paper's a_t) and is left out of the selection and of the successor's max, so the arm
+  never repeats an identical pose at a limit.
 """
 
 from __future__ import annotations
@@ -76,6 +84,8 @@ class AttemptPolicy:
         t_high: float = 100.0,
         sectors: int = 8,
         ring_edges_px: Sequence[float] = (10, 40, 80, 160, 320),
+        q_initial: float = 0.0,
+        executable_only: bool = False,
     ) -> None:
         edges = np.asarray(ring_edges_px, dtype=float)
         if edges.ndim != 1 or edges.size == 0 or not np.all(np.isfinite(edges)) or edges[0] <= 0:
@@ -84,6 +94,8 @@ class AttemptPolicy:
             raise ValueError(f"ring_edges_px must increase strictly, got {ring_edges_px}")
         if int(sectors) != sectors or sectors < 1:
             raise ValueError(f"sectors must be a positive integer, got {sectors}")
+        if not math.isfinite(q_initial):
+            raise ValueError(f"q_initial must be finite, got {q_initial}")
         for name, value in (("step_rad", step_rad), ("t_low", t_low), ("t_high", t_high)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
@@ -96,7 +108,9 @@ class AttemptPolicy:
         self.t_low, self.t_high = float(t_low), float(t_high)
         self.sectors = int(sectors)
         self.ring_edges_px = tuple(float(e) for e in edges)
-        self.q = np.zeros((self.n_states, self.n_actions))
+        self.q_initial = float(q_initial)
+        self.executable_only = bool(executable_only)
+        self.q = np.full((self.n_states, self.n_actions), self.q_initial)
         self.temperature = self.t_low
 
     @property
@@ -141,22 +155,48 @@ class AttemptPolicy:
         q[joint] += self.step_rad * (1.0 if sign == 0 else -1.0)
         return np.clip(q, lower, upper)
 
+    def executable(self, joints: np.ndarray, limits: Sequence[Any]) -> np.ndarray:
+        """Which actions may be chosen at `joints` (rad): all of them, or with
+        `executable_only` those that move a joint by more than a tenth of a step (one at the
+        limit it would push into cannot; a joint read a hair inside its limit moves by less
+        than the arm's arrival tolerance, the same pose again). Raises ValueError as `apply`."""
+        if not self.executable_only:
+            return np.ones(self.n_actions, dtype=bool)
+        here = np.clip(np.array(joints, dtype=float).reshape(-1), *limit_arrays(limits))
+        moved = [float(np.max(np.abs(self.apply(here, a, limits) - here))) > 0.1 * self.step_rad
+                 for a in range(self.n_actions)]
+        return np.array(moved, dtype=bool)
+
     # --- Boltzmann selection and Q-learning ----------------------------------------------
 
-    def probabilities(self, state: int, temperature: float | None = None) -> np.ndarray:
-        """Eq. (2) for one state's row; max-subtracted, so finite for any finite row and T > 0."""
+    def probabilities(self, state: int, temperature: float | None = None,
+                      allowed: np.ndarray | None = None) -> np.ndarray:
+        """Eq. (2) for one state's row over the `allowed` actions (a boolean mask; None: all),
+        zero for the others; max-subtracted, so finite for any finite row and T > 0.
+        Raises ValueError for a temperature that is not finite and > 0, or no action allowed."""
         t = self.temperature if temperature is None else float(temperature)
         if not (math.isfinite(t) and t > 0):
             raise ValueError(f"temperature must be finite and > 0, got {temperature}")
-        return boltzmann(self.q[state], t)
+        if allowed is None:
+            return boltzmann(self.q[state], t)
+        mask = np.asarray(allowed, dtype=bool).reshape(self.n_actions)
+        if not mask.any():
+            raise ValueError("no action allowed")
+        p = np.zeros(self.n_actions)
+        p[mask] = boltzmann(self.q[state][mask], t)
+        return p
 
-    def choose(self, state: int, temperature: float | None, rng: np.random.Generator) -> int:
-        """Draw an action by Eq. (2); temperature None means the current `temperature`."""
-        return int(rng.choice(self.n_actions, p=self.probabilities(state, temperature)))
+    def choose(self, state: int, temperature: float | None, rng: np.random.Generator,
+               allowed: np.ndarray | None = None) -> int:
+        """Draw an action by Eq. (2) among the `allowed` ones (`executable`; None: all);
+        temperature None means the current `temperature`."""
+        return int(rng.choice(self.n_actions, p=self.probabilities(state, temperature, allowed)))
 
-    def update(self, s: int, a: int, r: float, s_next: int) -> float:
-        """Eq. (1); returns the new Q(s, a)."""
-        target = r + self.gamma * float(self.q[s_next].max())
+    def update(self, s: int, a: int, r: float, s_next: int, allowed_next: np.ndarray | None = None) -> float:
+        """Eq. (1), the successor's max over its `allowed_next` actions (None: all); returns
+        the new Q(s, a)."""
+        row = self.q[s_next] if allowed_next is None else self.q[s_next][np.asarray(allowed_next, dtype=bool)]
+        target = r + self.gamma * float(row.max())
         self.q[s, a] = (1.0 - self.eta) * self.q[s, a] + self.eta * target
         return float(self.q[s, a])
 

@@ -268,8 +268,9 @@ class Experiment:
             if here.hand_px is None:
                 raise VisionLost(self.eyes.device_name, "the hand is out of view during attempts")
             s = self.learner.policy.state_of(here.hand_px, target)
-            action = self.learner.policy.choose(s, None, self.rng)
-            goal = self.learner.policy.apply(self.arm.read().positions, action, self.limits)
+            joints = self.arm.read().positions
+            action = self.learner.policy.choose(s, None, self.rng, self.learner.policy.executable(joints, self.limits))
+            goal = self.learner.policy.apply(joints, action, self.limits)
             kind = "q" if state.current_stage is Stage.C_ATTEMPT else "random"
         result = self.arm.move_to(goal)
         after = self.eyes.look()
@@ -280,8 +281,10 @@ class Experiment:
         if state.target_px is None:
             state.target_px = [float(v) for v in target]
         elif after.hand_px is not None:
-            r = self.learner.policy.reward(after.hand_px, target)
-            self.learner.policy.update(s, action, r, self.learner.policy.state_of(after.hand_px, target))
+            policy = self.learner.policy
+            r = policy.reward(after.hand_px, target)
+            policy.update(s, action, r, policy.state_of(after.hand_px, target),
+                          policy.executable(result.state.positions, self.limits))
         state.attempts += 1
         self._record_move(kind, result.state.positions, after, start_px)
         if reacted:

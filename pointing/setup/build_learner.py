@@ -22,7 +22,8 @@ def build_learner(config: Config, input_box_px: tuple[float, float, float, float
     sensorimotor = SensorimotorMap(MRAN(**ln.mran.model_dump()), input_box_px, joint_limits(config))
     a = ln.attempt
     policy = AttemptPolicy(step_rad=in_si(config).joint_step, eta=a.eta, gamma=a.gamma, t_low=a.t_low,
-                           t_high=a.t_high, sectors=a.sectors, ring_edges_px=a.ring_edges_px)
+                           t_high=a.t_high, sectors=a.sectors, ring_edges_px=a.ring_edges_px,
+                           q_initial=a.q_initial, executable_only=a.executable_only)
     h = ln.habituation
     return Learner(sensorimotor, policy, Habituation(h.tau, h.alpha, h.g0), Saturation(h.phi, h.psi, h.epsilon))
 

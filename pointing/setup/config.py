@@ -198,6 +198,12 @@ class AttemptConfig(Strict):
     ring_edges_px: list[float] = Field(
         [10.0, 40.0, 80.0, 160.0, 320.0], description="distance ring edges of the state, px (ours)"
     )
+    q_initial: float = Field(
+        1.0, ge=0.0, le=10.0, description="every Q value before its first update, where the paper is silent: 1.0 is above anything a move earns, so at the low temperature each action of a state is tried once; 0.0 keeps the first action tried in a state for ever (ours; docs/ARCHITECTURE.md, departure 6)"
+    )
+    executable_only: bool = Field(
+        True, description="an action a joint limit would clamp to no motion is not chosen, nor counted in the successor's max, so no identical pose is repeated at a limit; false = it may be chosen (ours; departure 6)"
+    )
 
     @field_validator("ring_edges_px")
     @classmethod

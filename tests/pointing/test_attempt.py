@@ -217,3 +217,74 @@ def test_load_state_dict_refuses_bad_state(state, field) -> None:
 def test_bad_parameters_are_refused(bad) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         AttemptPolicy(**bad)
+
+
+# --- where the paper is silent: optimistic start, executable actions (departure 6) ------------
+
+
+def straight_at(j1_deg: float) -> np.ndarray:
+    return np.radians([j1_deg, 180.0])
+
+
+def test_an_action_a_limit_clamps_to_no_motion_is_not_executable() -> None:
+    policy = AttemptPolicy(executable_only=True)
+    # J2 at its upper limit, and read a hair past it, as an encoder does: +J2 cannot move.
+    for j2 in (180.0, 180.0003, 179.999):
+        assert policy.executable(np.radians([70.0, j2]), LIMITS).tolist() == [True, True, False, True]
+    # a partial step still moves: J2 at 178 deg may go to 180
+    assert policy.executable(np.radians([70.0, 178.0]), LIMITS).all()
+    # J1 at its lower limit, J2 at its lower one
+    assert policy.executable(np.radians([30.0, 60.0]), LIMITS).tolist() == [True, False, True, False]
+    # the old reading: every action may be chosen
+    assert AttemptPolicy().executable(straight_at(70.0), LIMITS).all()
+
+
+def test_no_identical_pose_is_repeated_at_the_elbow_limit() -> None:
+    # A state whose best value is +J2, met with the elbow straight: the old reading chooses
+    # +J2 and the arm stays where it is; the executable reading never does, at any temperature.
+    here = straight_at(70.0)
+
+    def repeats(executable_only: bool, temperature: float) -> int:
+        policy = AttemptPolicy(executable_only=executable_only)
+        policy.q[3] = [0.0, 0.0, 0.5, 0.0]
+        rng = np.random.default_rng(0)
+        moves = [policy.apply(here, policy.choose(3, temperature, rng, policy.executable(here, LIMITS)), LIMITS)
+                 for _ in range(200)]
+        return sum(bool(np.array_equal(move, here)) for move in moves)
+
+    assert repeats(False, 1e-3) == 200
+    assert 20 < repeats(False, 100.0) < 80  # about one in four
+    assert repeats(True, 1e-3) == repeats(True, 100.0) == 0
+
+
+def test_optimistic_start_tries_plus_j2_where_zero_keeps_the_first_move() -> None:
+    # At the low temperature, with the elbow short of straight: the J1 move tried first is
+    # paid 1/d > 0. From zero it is chosen for ever; from the optimistic start every other
+    # action of the state, +J2 among them, is tried before any is chosen twice.
+    rng = np.random.default_rng(1)
+    here = np.radians([70.0, 172.0])
+    for q_initial, expect_plus_j2 in ((0.0, False), (1.0, True)):
+        policy = AttemptPolicy(q_initial=q_initial, executable_only=True)
+        policy.update(5, 0, 1 / 120, 5, policy.executable(here, LIMITS))  # +J1 was tried, paid 1/120 px
+        chosen = [policy.choose(5, None, rng, policy.executable(here, LIMITS)) for _ in range(20)]
+        assert (2 in chosen) == expect_plus_j2
+        if q_initial:
+            tried = set()
+            for _ in range(3):
+                a = policy.choose(5, None, rng, policy.executable(here, LIMITS))
+                assert a not in tried and a != 0
+                tried.add(a)
+                policy.update(5, a, 1 / 150, 5, policy.executable(here, LIMITS))
+
+
+def test_successor_max_leaves_out_what_cannot_be_executed_there() -> None:
+    policy = AttemptPolicy(q_initial=1.0, executable_only=True)
+    allowed = policy.executable(straight_at(70.0), LIMITS)
+    policy.q[9] = [0.2, 0.1, 1.0, 0.3]  # +J2 untried there, but the elbow is straight
+    # 0.1 * 1.0 + 0.9 * (0.01 + 0.1 * 0.3) = 0.136
+    assert policy.update(4, 0, 0.01, 9, allowed) == pytest.approx(0.136)
+
+
+def test_no_allowed_action_is_refused() -> None:
+    with pytest.raises(ValueError, match="no action allowed"):
+        AttemptPolicy().probabilities(0, 1.0, np.zeros(4, dtype=bool))

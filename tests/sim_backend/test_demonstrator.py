@@ -132,11 +132,14 @@ def robot_options():
     return load(None).backend_options
 
 
-def test_a_stricter_demonstrator_waits_for_a_clearer_gesture(world: SimWorld) -> None:
+@pytest.mark.parametrize("tolerance", [1.0, None])  # None: the default, 1.5 deg (departure 7)
+def test_a_stricter_demonstrator_waits_for_a_clearer_gesture(world: SimWorld, tolerance: float | None) -> None:
     """`[sim] reaction_tolerance_deg`: the person reacts to a gesture that plainly points,
     while the success metric keeps `pointing.angle_tolerance_deg`."""
     spec, options = build({"seed": 4})
-    strict = ScriptedDemonstrator(spec, world, options.model_copy(update={"reaction_tolerance_deg": 1.0}))
+    if tolerance is not None:
+        options = options.model_copy(update={"reaction_tolerance_deg": tolerance})
+    strict = ScriptedDemonstrator(spec, world, options)
     criterion = spec.pointing
     strict.place(Placement.OUT_OF_REACH)
     target, pose = world.object_xy().copy(), strict.last_pose
