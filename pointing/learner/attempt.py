@@ -24,14 +24,14 @@ Our reading (docs/ARCHITECTURE.md, "How we read the paper"):
 * Reward 1 / max(d, 1), so touching the target cannot divide by zero and pays at most 1.
 * Boltzmann probabilities use a max-subtracted softmax, so no temperature overflows.
 * Low temperature 1e-3, high 100.
-* Where the paper is silent (docs/ARCHITECTURE.md, departure 6): Q starts at `q_initial`
-  (1.0, above any value a move can earn: r <= 1 and gamma = 0.1 give Q < 1.12 only through
-  untried successors, and about r otherwise), so at the low temperature every action of a
-  state is tried once before the best is kept; with 0.0 the first action tried in a state
-  earns r > 0 and is chosen for ever after. With `executable_only`, an action a joint limit
-  would clamp to no motion at all is not "an executable action of the robotic arm" (the
-  paper's a_t) and is left out of the selection and of the successor's max, so the arm
-  never repeats an identical pose at a limit.
+* Where the paper is silent (docs/ARCHITECTURE.md, departure 6): Q starts at `q_initial`.
+  The config's 1.0 is above anything a move earns (r <= 1, and a tried action settles near
+  r + gamma max Q'), so at the low temperature every action of a state is tried once before
+  the best is kept; with 0.0 (this class's default, the old reading) the first action tried
+  in a state earns r > 0 and is chosen for ever after. With `executable_only` (the config's
+  default), an action a joint limit would clamp to no motion is not "an executable action
+  of the robotic arm" (the paper's a_t): it is left out of the selection and of the
+  successor's max, so the arm never repeats an identical pose at a limit.
 """
 
 from __future__ import annotations
