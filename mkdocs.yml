@@ -46,6 +46,7 @@ nav:
       - Glossary: glossary.md
       - Recording, replay and live view: recording.md
       - Sweeps and clusters: sweeps.md
+      - Learning on every seed: learning-results.md
   - Reference:
       - Configuration: reference/config.md
       - Command line: reference/cli.md
