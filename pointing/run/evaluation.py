@@ -251,8 +251,7 @@ class Evaluation:
         """Spawn the processes now (once; nothing when the tests run in this process)."""
         if not self.side_by_side or self._children:
             return
-        # spawn, not fork: the parent may hold threads (progress, recording) and a physics client
-        context = multiprocessing.get_context("spawn")
+        context: Any = multiprocessing.get_context(self._start_method())
         self._out = context.Queue()
         for job in self.jobs:
             inbox = context.Queue()
@@ -261,6 +260,20 @@ class Evaluation:
             child.start()
             self._inboxes.append(inbox)
             self._children.append(child)
+
+    @staticmethod
+    def _start_method() -> str:
+        """fork while this process has no other thread and no physics client (a run starts its
+        evaluation before it opens the backend, `pointing.run.launch`): the child begins with
+        every module the parent loaded, where a spawned one spent ~0.8 s of CPU importing numpy,
+        PyBullet and OpenCV again. spawn otherwise: a fork copies other threads' locks as they
+        stand, and a physics client that is not the child's."""
+        import threading
+
+        if ("fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+                and not _physics_connected()):
+            return "fork"
+        return "spawn"
 
     def run(self, sensorimotor: SensorimotorMap, on_target: Callable[[], None] | None = None) -> dict[str, Any]:
         if self.side_by_side:
@@ -332,6 +345,14 @@ class Evaluation:
                                        "pointing_angle_error_deg": _summary(merged["truth_angles"]),
                                        "object_xy_error_m": _summary(merged["xy_error_m"])}
         return summary
+
+
+def _physics_connected() -> bool:
+    """Whether this process holds a PyBullet client (the first few ids are all a run opens)."""
+    import sys
+
+    pybullet = sys.modules.get("pybullet")
+    return pybullet is not None and any(pybullet.isConnected(physicsClientId=c) for c in range(8))
 
 
 def _rate(values: list[float]) -> float | None:

@@ -53,6 +53,7 @@ class RunRequest:
     calibration: Path | None = None
     accept_calibration: bool = False
     live_port: int | None = None  # stream the session on 127.0.0.1 (0: any free port); None: no live view
+    evaluation_workers: int | None = None  # processes for the evaluation's tests; None: one per core, if big enough
 
     def flagged(self) -> dict[str, dict[str, Any]]:
         """The config changes the run's own flags ask for, by table (the config's names)."""
@@ -137,10 +138,14 @@ def launch(prepared: Prepared) -> int:
     Raises ConfigError (a file or directory refused), HalError (a device fault: the arm was
     stopped and the learned state kept), OSError (a file that could not be written)."""
     config, directory = prepared.config, prepared.directory
-    with _progress(has_person(config)) as progress, Evaluation(
-            config, seed=config.evaluation.seed, workspace=workspace_fit(prepared.calibration)) as evaluation:
+    with Evaluation(config, seed=config.evaluation.seed, workspace=workspace_fit(prepared.calibration),
+                    workers=prepared.request.evaluation_workers) as evaluation, \
+            _progress(has_person(config)) as progress:
+        # Now, while this process has no other thread and no physics client: the evaluation's
+        # processes are forked with every module loaded (`Evaluation.start`), then wait for the map.
+        evaluation.start()
         runner = Runner(config, directory, calibration=prepared.calibration,
-                        on_tick=_on_tick(progress, evaluation, config),
+                        on_tick=_on_tick(progress, config),
                         evaluate=_evaluator(progress, evaluation), live_port=prepared.request.live_port)
         runner.on_recording = _announce
         # The figures need only what was learned: drawn on a thread of their own while the
@@ -182,12 +187,11 @@ def _progress(person: bool) -> Progress:
     )
 
 
-def _on_tick(progress: Progress, evaluation: Evaluation, config: Config) -> Any:
+def _on_tick(progress: Progress, config: Config) -> Any:
     task = progress.add_task("run", total=config.learner.episodes, stage="starting", iteration=0, neurons=0, G=1.0)
     last: list[tuple[str, int]] = []
 
     def on_tick(experiment: Experiment) -> None:
-        evaluation.start()  # the devices are up and learning runs: the evaluation's processes start beside it
         s = experiment.state
         progress.update(task, completed=s.episode, stage=s.stage, iteration=s.iteration,
                         neurons=experiment.learner.sensorimotor.n_units, G=experiment.learner.habituation.G)

@@ -15,6 +15,7 @@ import threading
 from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol
 
@@ -42,14 +43,19 @@ def _failed(task: Task, exc: BaseException) -> dict[str, Any]:
 
 
 class Local:
-    """A process per run (`task.Started`), at most `slots` at a time, started only when one
-    is free: a run waits in the sweep, not in a pool's queue, so a stop leaves nothing queued
-    elsewhere to start. A fresh process: nothing one run leaves in a process (PyBullet's,
-    OpenCV's or matplotlib's global state) can reach the next, so a run is the run made
-    alone; it asks Linux for SIGTERM when the sweep dies (`task.die_with_parent`)."""
+    """`slots` warm worker processes (`task.Worker`), each making one run at a time, in its
+    main thread as `pointing run` makes it, and keeping its imports from one run to the next.
+    A run is given to a worker only when one is free: it waits in the sweep, not in a pool's
+    queue, so a stop leaves nothing queued elsewhere to start. Each run's evaluation gets the
+    cores its worker owns (all of them shared out over the slots), so that no evaluation's
+    processes oversubscribe the machine. A worker asks Linux for SIGTERM when the sweep dies
+    (`task.die_with_parent`); a worker that ended (killed with its run) is replaced."""
 
     def __init__(self, jobs: int | None) -> None:
-        self.slots = jobs or os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+        self.slots = jobs or cores
+        self.evaluations = max(1, cores // self.slots)
+        self._idle: list[one.Worker] = []
         self._running: list[one.Started] = []
 
     def __enter__(self) -> Local:
@@ -61,6 +67,11 @@ class Local:
         # sweep would stop them, and are waited for, so that none writes on unseen.
         while self._running:
             self._running.pop().end()
+        while self._idle:
+            self._idle.pop().ended()
+
+    def _start(self, task: Task) -> one.Started:
+        return one.Started(task, self._idle.pop() if self._idle else one.Worker(Path(task.log), self.evaluations))
 
     def results(self, tasks: list[Task], stop: Stop) -> Iterator[dict[str, Any]]:
         queue = deque(tasks)
@@ -69,7 +80,7 @@ class Local:
             while queue and stop.signum is None and len(self._running) < self.slots:
                 task = queue.popleft()
                 try:
-                    self._running.append(one.Started(task))
+                    self._running.append(self._start(task))
                 except OSError as exc:
                     yield one.unwritable(task, exc)
             if stop.signum is not None and not told:
@@ -88,14 +99,21 @@ class Local:
                     stop.clear()
                 elif started.read():
                     self._running.remove(started)
-                    yield started.record()
+                    result = started.record()
+                    if started.worker.alive():
+                        self._idle.append(started.worker)
+                    yield result
+            if stop.signum is not None or not queue:
+                while self._idle:  # nothing more for them
+                    self._idle.pop().ended()
 
 
 class Dask:
     """`distributed`: a LocalCluster of `jobs` single-threaded worker processes, or the
-    scheduler at `scheduler` (a lab's cluster, e.g. started by dask-jobqueue). Each run is a
-    process of its own started by the worker (`task.run_isolated`), since Dask runs tasks
-    on threads and the runner's signal handlers need a main thread. A stop reaches the runs
+    scheduler at `scheduler` (a lab's cluster, e.g. started by dask-jobqueue). Each run is
+    made in the main thread of a warm process that the worker's thread keeps
+    (`task.run_isolated`, `task.Worker`), since Dask runs tasks on threads and the runner's
+    signal handlers need a main thread. A stop reaches the runs
     through the run folders, which a cluster's workers share with the sweep: a process on
     another machine cannot be sent a signal."""
 
@@ -130,6 +148,10 @@ class Dask:
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
                  tb: TracebackType | None) -> None:
         if self._client is not None:
+            try:
+                self._client.run(one.end_kept_workers)  # the warm workers of this sweep's runs
+            except Exception:  # noqa: BLE001 - a cluster that went away took its workers with it
+                pass
             self._client.close()
         if self._cluster is not None:
             self._cluster.close()
@@ -138,7 +160,10 @@ class Dask:
         if not tasks or stop.signum is not None:
             return
         # pure=False: a run is not a cacheable value of its arguments (a resumed run differs).
-        futures = self._client.map(one.run_isolated, tasks, pure=False, key=[_key(t) for t in tasks])
+        # A LocalCluster's workers share this machine's cores; a cluster's own say what they own.
+        evaluations = max(1, (os.cpu_count() or 1) // self.jobs) if self._cluster is not None else None
+        futures = self._client.map(one.run_isolated, tasks, pure=False, key=[_key(t) for t in tasks],
+                                   evaluations=evaluations)
         owner = dict(zip([f.key for f in futures], tasks))
         pending = set(futures)
         told = False

@@ -1,12 +1,12 @@
 """One run of a sweep, made by `pointing run` itself, and what the sweep keeps of it.
 
-The run is `pointing.run.launch` in the main thread of a process of its own, `python -m
-pointing.sweep.task` (`Started`), ended by `pointing.exits.boundary`: the very code path,
-error boundary and exit codes of `pointing run --config F --seed N --out D` (or `--resume
-D`), with its output going to a log beside the run directory. The runner notes SIGINT / SIGTERM with signal
-handlers, which only a main thread may install; the local engine starts the processes
-itself, a Dask worker (whose tasks run on threads) through `run_isolated`.
-"""
+The run is `pointing.run.launch` in the main thread of a warm worker process, `python -m
+pointing.sweep.task --worker` (`Worker`, one run at a time, `Started` for each), ended by
+`pointing.exits.boundary`: the very code path, error boundary and exit codes of `pointing run
+--config F --seed N --out D` (or `--resume D`), with its output going to a log beside the run
+directory. The runner notes SIGINT / SIGTERM with signal handlers, which only a main thread
+may install; the local engine keeps the workers itself, a Dask worker (whose tasks run on
+threads) through `run_isolated`."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from multiprocessing.connection import wait
@@ -110,8 +111,9 @@ def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def run(task: Task) -> dict[str, Any]:
-    """Make, resume or leave the run of `task`; never raises for a run that fails."""
+def run(task: Task, evaluations: int | None = None) -> dict[str, Any]:
+    """Make, resume or leave the run of `task`, its evaluation in at most `evaluations`
+    processes (None: the run's own default); never raises for a run that fails."""
     directory = RunDirectory(Path(task.run_dir))
     try:
         _wait_for_writer(directory.path)
@@ -121,8 +123,8 @@ def run(task: Task) -> dict[str, Any]:
         resume = directory.checkpoint.exists()
         if not resume:
             _clear_unstarted(directory)
-        request = RunRequest(resume=directory.path) if resume else \
-            RunRequest(seed=task.seed, out=directory.path, config=Path(task.config))
+        request = RunRequest(resume=directory.path, evaluation_workers=evaluations) if resume else \
+            RunRequest(seed=task.seed, out=directory.path, config=Path(task.config), evaluation_workers=evaluations)
         code, error = _launch_logged(request, Path(task.log))
     except OSError as exc:  # the sweep's folder itself cannot be written: say so for this run
         return unwritable(task, exc)
@@ -210,55 +212,109 @@ def _output_to(path: Path) -> Iterator[None]:
             os.close(fd)
 
 
-class Started:
-    """The process of one run, `python -m pointing.sweep.task`, and what it printed so far.
+class Worker:
+    """A warm process for runs, `python -m pointing.sweep.task --worker`: it keeps its imports
+    (numpy, PyBullet, OpenCV, matplotlib, the stack's own modules: about a second of CPU a
+    run spent again in a fresh process) and makes the runs it is given one at a time, each in
+    its main thread exactly as `python -m pointing.sweep.task` makes one, its record a line on
+    stdout. Nothing a run keeps outlives it in the process: its world, its PyBullet client,
+    its directory's lock and its figures are closed with it, and every run draws from its own
+    seeded generators; the sweep's tests check that its runs are the runs made alone.
 
     A process group of its own: a Ctrl-C at the terminal reaches the sweep alone, which tells
-    each run under way once (`tell`); a run told twice could be stopped again while it writes
-    what the first stop keeps. Its stderr (what Python says before the run's own output is
-    redirected, a traceback) goes to the run's log. Raises OSError when the log's folder
-    cannot be written or the process cannot be started."""
+    each run under way once (`Started.tell`); a run told twice could be stopped again while it
+    writes what the first stop keeps. Its stderr (what Python says before a run's own output
+    is redirected, a traceback) goes to the log of the run it was started for. `evaluations`:
+    the processes each run's evaluation may use (the cores this worker owns); None: the run's
+    own default. Raises OSError when the log's folder cannot be written or the process cannot
+    be started."""
 
-    def __init__(self, task: Task) -> None:
-        self.task = task
-        log = Path(task.log)
+    def __init__(self, log: Path, evaluations: int | None = None) -> None:
+        self.evaluations = evaluations
         log.parent.mkdir(parents=True, exist_ok=True)
         with open(log, "ab") as errors:
-            self._process = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            self._process = subprocess.Popen(self.command(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                              stderr=errors, process_group=0)
-        assert self._process.stdout is not None
-        self._stdout = self._process.stdout
-        self._said = bytearray()
+        assert self._process.stdin is not None and self._process.stdout is not None
+        self._stdin, self._stdout = self._process.stdin, self._process.stdout
 
     def command(self) -> list[str]:
-        return [sys.executable, "-m", "pointing.sweep.task", json.dumps(dataclasses.asdict(self.task)),
-                str(os.getpid())]
+        extra = [] if self.evaluations is None else ["--evaluations", str(self.evaluations)]
+        return [sys.executable, "-m", "pointing.sweep.task", "--worker", str(os.getpid()), *extra]
+
+    def give(self, task: Task, last: bool) -> None:
+        """The next run; `last`: no other will follow, and the process ends after it."""
+        try:
+            self._stdin.write((json.dumps(dataclasses.asdict(task)) + "\n").encode())
+            self._stdin.flush()
+            if last:
+                self._stdin.close()
+        except BrokenPipeError:
+            pass  # it has ended: its record, read from its output, says how its run went
+
+    def retire(self) -> None:
+        """No more runs: an idle worker ends at once, a busy one after its run."""
+        if not self._stdin.closed:
+            try:
+                self._stdin.close()
+            except BrokenPipeError:
+                pass
 
     def fileno(self) -> int:
-        """Readable when the process printed or ended (for a selector or `connection.wait`)."""
         return self._stdout.fileno()
 
+    def alive(self) -> bool:
+        """Whether it can take another run."""
+        return self._process.poll() is None and not self._stdin.closed
+
+    def signal(self, signum: int) -> None:
+        self._process.send_signal(signum)  # nothing once the process has been waited for
+
+    def ended(self) -> int:
+        """Wait for the process to end; its exit code (negative: the signal that ended it)."""
+        self._stdout.close()  # a process still printing gets EPIPE instead of waiting for a reader
+        self.retire()
+        return self._process.wait()
+
+
+class Started:
+    """One run under way on a `Worker` (a worker of its own unless one is given), and what
+    the worker printed of it so far: readable (a selector, `connection.wait`) when it did.
+    Raises OSError when a new worker cannot be started."""
+
+    def __init__(self, task: Task, worker: Worker | None = None) -> None:
+        self.task = task
+        self.worker = worker or Worker(Path(task.log))
+        self.worker.give(task, last=worker is None)
+        self._said = bytearray()
+        self._closed = False
+
+    def fileno(self) -> int:
+        """Readable when the worker printed or ended."""
+        return self.worker.fileno()
+
     def read(self) -> bool:
-        """Take what the process printed; True once it closed its output (it is ending)."""
+        """Take what the worker printed; True once the run's record is in (its line ended) or
+        the worker closed its output (it is ending)."""
         chunk = os.read(self.fileno(), 1 << 16)
         self._said += chunk
-        return not chunk
+        self._closed = not chunk
+        return self._closed or self._said.endswith(b"\n")
 
     def tell(self, signum: int) -> None:
         """Pass a stop on: the run checkpoints at its next tick and ends, as `pointing run` does."""
-        self._process.send_signal(signum)  # nothing once the process has been waited for
+        self.worker.signal(signum)
 
     def record(self) -> dict[str, Any]:
-        """The run's record, once `read` said the process is ending."""
-        self._stdout.close()
-        code = self._process.wait()
+        """The run's record, once `read` said it is in or the worker is ending."""
         lines = self._said.decode("utf-8", "replace").strip().splitlines()
         try:
-            result = json.loads(lines[-1]) if lines else None
-        except ValueError:  # cut off mid-line by a kill
+            result = json.loads(lines[-1]) if lines and not self._closed else None
+        except ValueError:
             result = None
         if isinstance(result, dict):
             return result
+        code = self.worker.ended()
         try:
             how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
         except ValueError:
@@ -267,10 +323,9 @@ class Started:
                                "its log may say why", exit_code=code)
 
     def end(self) -> None:
-        """Stop the run as a kill of the sweep would (SIGTERM) and wait until it has ended."""
+        """Stop the run as a kill of the sweep would (SIGTERM) and wait until its worker has ended."""
         self.tell(signal.SIGTERM)
-        self._stdout.close()  # a process still printing gets EPIPE instead of waiting for a reader
-        self._process.wait()
+        self.worker.ended()
 
 
 def stop_runs(task: Task, signum: int) -> None:
@@ -295,14 +350,22 @@ def _told(task: Task) -> int | None:
     return signum if signum in STOPS else signal.SIGTERM
 
 
-def run_isolated(task: Task, poll_s: float = POLL_S) -> dict[str, Any] | None:
-    """`run` in a process of its own, for callers on a thread (a Dask worker); the run is
-    told when its sweep says stop (`stop_runs`). None when the sweep had stopped before the
-    run could start: the run was never begun, and the next sweep begins it."""
+_kept: dict[int, Worker] = {}  # a warm worker per thread of this process that makes runs (a Dask worker's)
+
+
+def run_isolated(task: Task, poll_s: float = POLL_S, evaluations: int | None = None) -> dict[str, Any] | None:
+    """`run` on a warm `Worker` of this thread (started for the first run, kept for the next),
+    for callers on a thread (a Dask worker); the run is told when its sweep says stop
+    (`stop_runs`). Its evaluation gets `evaluations` processes, by default this machine's
+    cores shared out over the threads of the Dask worker it runs on. None when the sweep had
+    stopped before the run could start: the run was never begun, and the next sweep begins it."""
     if _told(task) is not None:
         return None
+    thread = threading.get_ident()
+    worker = _kept.pop(thread, None)
     try:
-        started = Started(task)
+        started = Started(task, worker if worker is not None and worker.alive()
+                          else Worker(Path(task.log), evaluations or _cores_per_thread()))
     except OSError as exc:
         return unwritable(task, exc)
     told = False
@@ -311,20 +374,51 @@ def run_isolated(task: Task, poll_s: float = POLL_S) -> dict[str, Any] | None:
         if signum is not None and not told:
             started.tell(signum)
             told = True
-    return started.record()
+    result = started.record()
+    if started.worker.alive():
+        _kept[thread] = started.worker
+    return result
+
+
+def end_kept_workers() -> None:
+    """End this process's warm workers (`run_isolated`'s), idle ones at once: a sweep on a
+    cluster leaves no process of its own behind on the cluster's workers."""
+    while _kept:
+        _kept.popitem()[1].ended()
+
+
+def _cores_per_thread() -> int | None:
+    """This machine's cores over the threads of the Dask worker this runs on; None off Dask."""
+    try:
+        from distributed import get_worker
+
+        threads = get_worker().state.nthreads
+    except (ImportError, ValueError, AttributeError):
+        return None
+    return max(1, (os.cpu_count() or 1) // max(threads, 1))
 
 
 def _main(argv: list[str]) -> None:
-    """`python -m pointing.sweep.task TASK_JSON [PARENT_PID]`: the run, then its record as the
-    last line of stdout."""
+    """`python -m pointing.sweep.task --worker [PARENT_PID] [--evaluations N]`: runs, one JSON
+    task a line on stdin, each record a line on stdout, until stdin ends (`Worker`)."""
     # A Dask worker may have been started ignoring Ctrl-C (`engines`); the run is told with it.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     logs.configure()
-    die_with_parent(int(argv[1]) if len(argv) > 1 else None)
-    result = run(Task(**json.loads(argv[0])))
-    # A stop that comes now is too late for the run, and must not cut off what is said of it.
+    args = argv[1:] if argv[:1] == ["--worker"] else argv
+    evaluations = None
+    if "--evaluations" in args:
+        at = args.index("--evaluations")
+        evaluations, args = int(args[at + 1]), args[:at] + args[at + 2:]
+    die_with_parent(int(args[0]) if args else None)
+    # Between runs a stop is held: one that came as a record was sent is for the run that
+    # ended, and the sweep starts nothing after a stop (a worker told then ends with its input).
     signal.pthread_sigmask(signal.SIG_BLOCK, STOPS)
-    print(json.dumps(result), flush=True)
+    for line in sys.stdin:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPS)
+        result = run(Task(**json.loads(line)), evaluations)
+        # A stop that comes now is too late for the run, and must not cut off what is said of it.
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOPS)
+        print(json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":

@@ -106,37 +106,40 @@ def test_a_dask_sweep_stopped_by_ctrl_c_tells_its_runs_through_their_folders(tmp
     assert json.loads((out / "sweep.json").read_text())["runs"] == []
 
 
-# A stand-in for a run's process, for the engine's own logic: it says it began (a file
-# beside its run directory), waits for a stop, then ends as its seed says: 0 finished just
-# as the stop came and says so; 1 finished, but the stop kills it before it can say so; any
-# other seed is stopped by it, as a run told to stop is.
+# A stand-in for a worker's process (`task.Worker`), for the engine's own logic: for each
+# task on its input it says it began (a file beside its run directory), waits for a stop,
+# then ends as the task's seed says: 0 finished just as the stop came and says so; 1
+# finished, but the stop kills the worker before it can say so; any other seed is stopped
+# by it, as a run told to stop is, and its worker ends.
 FAKE_RUN = """
 import json, signal, sys
 from pathlib import Path
-task = json.loads(sys.argv[1])
 signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-if task["seed"] == 1:
-    Path(task["run_dir"]).mkdir(parents=True)
-    Path(task["run_dir"], "metrics.json").write_text(sys.argv[2])
-Path(task["run_dir"] + ".began").write_text("")
-ready = Path(task["run_dir"] + ".ready")
-if ready.exists():  # a test waits on this pipe for the run to begin
-    open(ready, "w").close()
-got = signal.sigwait({signal.SIGINT, signal.SIGTERM})
-if task["seed"] == 0:
-    print(json.dumps({"config": task["label"], "seed": 0, "status": "made", "error": signal.Signals(got).name}))
-elif task["seed"] == 1:
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {got})
-    signal.raise_signal(got)
-else:
-    sys.exit(128 + got)
+for line in sys.stdin:
+    task = json.loads(line)
+    if task["seed"] == 1:
+        Path(task["run_dir"]).mkdir(parents=True)
+        Path(task["run_dir"], "metrics.json").write_text(sys.argv[1])
+    Path(task["run_dir"] + ".began").write_text("")
+    ready = Path(task["run_dir"] + ".ready")
+    if ready.exists():  # a test waits on this pipe for the run to begin
+        open(ready, "w").close()
+    got = signal.sigwait({signal.SIGINT, signal.SIGTERM})
+    if task["seed"] == 0:
+        print(json.dumps({"config": task["label"], "seed": 0, "status": "made", "error": signal.Signals(got).name}),
+              flush=True)
+    elif task["seed"] == 1:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {got})
+        signal.raise_signal(got)
+    else:
+        sys.exit(128 + got)
 """
 
 
-class FakeRun(one.Started):
+class FakeRun(one.Worker):
     def command(self) -> list[str]:
         finished = {**fake_metrics(0.96, 0.99, 18), "finished": True}
-        return [sys.executable, "-c", FAKE_RUN, json.dumps(dataclasses.asdict(self.task)), json.dumps(finished)]
+        return [sys.executable, "-c", FAKE_RUN, json.dumps(finished)]
 
 
 def _tasks(root: Path, seeds: list[int]) -> list[Task]:
@@ -164,7 +167,7 @@ def _until_began(pipes: list[Path]) -> None:
 
 
 def test_after_a_stop_the_local_engine_starts_nothing_and_collects_the_runs_under_way(tmp_path, monkeypatch):
-    monkeypatch.setattr(one, "Started", FakeRun)
+    monkeypatch.setattr(one, "Worker", FakeRun)
     first, killed, queued = planned = _tasks(tmp_path, [0, 1, 2])
     stop = Stop()  # not entered: the test notes the stop, as the signal handler would
     both = _waited(first, killed)
@@ -183,7 +186,7 @@ def test_after_a_stop_the_local_engine_starts_nothing_and_collects_the_runs_unde
 
 
 def test_a_run_that_ends_without_a_record_or_finished_metrics_is_a_failure_naming_why(tmp_path, monkeypatch):
-    monkeypatch.setattr(one, "Started", FakeRun)
+    monkeypatch.setattr(one, "Worker", FakeRun)
     stop = Stop()
     planned = _tasks(tmp_path, [5])
     pipes = _waited(*planned)
@@ -195,7 +198,7 @@ def test_a_run_that_ends_without_a_record_or_finished_metrics_is_a_failure_namin
 
 
 def test_a_stop_before_the_engine_began_starts_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(one, "Started", FakeRun)
+    monkeypatch.setattr(one, "Worker", FakeRun)
     stop = Stop()
     stop.note(signal.SIGHUP)
     planned = _tasks(tmp_path, [0, 1])
@@ -205,13 +208,14 @@ def test_a_stop_before_the_engine_began_starts_nothing(tmp_path, monkeypatch):
 
 
 def test_a_run_on_a_worker_is_told_through_the_stop_file_and_a_queued_one_never_starts(tmp_path, monkeypatch):
-    monkeypatch.setattr(one, "Started", FakeRun)
+    monkeypatch.setattr(one, "Worker", FakeRun)
     under_way, queued = _tasks(tmp_path, [0, 2])
     pipes = _waited(under_way)
     threading.Thread(target=lambda: (_until_began(pipes), one.stop_runs(under_way, 2)), daemon=True).start()
     got = one.run_isolated(under_way, poll_s=0.02)
     assert got is not None and got["error"] == "SIGINT"  # the signal the sweep got, passed on
     assert one.run_isolated(queued) is None  # the stop is there before it starts
+    one.end_kept_workers()
     assert not _began(queued) and not Path(queued.log).exists()
     one.clear_stop(tmp_path / ".stop")
     assert not (tmp_path / ".stop").exists()
