@@ -59,6 +59,7 @@ class SafeArm:
         # The limits' bounds as arrays, made once: the control loop clips with them every cycle.
         self._low = np.array([lim.lower for lim in self.limits])
         self._high = np.array([lim.upper for lim in self.limits])
+        self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
         self._lock = threading.RLock()
         self._setpoint: np.ndarray | None = None
         self._last_sent_time = 0.0
@@ -270,16 +271,22 @@ class SafeArm:
             goal = self._clip_to_limits(probe.requested, reasons)
             target = CommandResult(probe.requested, goal, bool(reasons), tuple(reasons))
             deadline = clock.now() + timeout
+            period = self.safety.control_period
+            goal_list = goal.tolist()
             while True:
                 self._check_can_move()
-                step = self.limit(goal)
+                # `limit(goal)` without its checks of the goal, which passed above (the goal is
+                # finite, of the arm's size and inside the limits): only the rate limit acts.
+                step_reasons: list[str] = []
+                sent = self._rate_limited(goal, step_reasons)
+                step = CommandResult(goal, sent, sent.tolist() != goal_list, tuple(step_reasons))
                 self._send(step.sent)
                 self._observed(step)
-                clock.sleep(self.safety.control_period)
+                clock.sleep(period)
                 state = self._observed(self.arm.read())
                 self.check_held(state)
-                arrived = (np.abs(state.positions - goal) <= tolerance).all()
-                if arrived and self._setpoint is not None and (self._setpoint == goal).all():
+                arrived = all(abs(q - g) <= tolerance for q, g in zip(state.positions.tolist(), goal_list))
+                if arrived and self._setpoint is not None and self._setpoint.tolist() == goal_list:
                     self._watchdog_armed = False
                     return MoveResult(state, target)
                 if clock.now() > deadline:
@@ -360,14 +367,18 @@ class SafeArm:
             return target
         elapsed = max(0.0, self.arm.clock.now() - self._last_sent_time)
         max_step = self.safety.max_speed * min(elapsed, self.safety.control_period)
-        step = target - self._setpoint
-        limited = self._setpoint + np.minimum(np.maximum(step, -max_step), max_step)
-        over = np.abs(step) > max_step
-        if over.any():
-            for i in np.flatnonzero(over):
+        # Per joint in Python floats: the very IEEE operations numpy's minimum, maximum and
+        # subtraction make (all finite here), without their per-call cost on a handful of
+        # joints, twice a control cycle.
+        sent = []
+        for i, (goal, at, low, high) in enumerate(zip(target.tolist(), self._setpoint.tolist(), self._low_list,
+                                                      self._high_list)):
+            step = goal - at
+            if abs(step) > max_step:
                 reasons.append(f"{self.joint_names[i]} rate-limited to {math.degrees(self.safety.max_speed):.1f} deg/s")
-        # Clipping after the step keeps a set-point that started outside new limits moving in.
-        return np.minimum(np.maximum(limited, self._low), self._high)
+            # Clipping after the step keeps a set-point that started outside new limits moving in.
+            sent.append(min(max(at + min(max(step, -max_step), max_step), low), high))
+        return np.array(sent)
 
     def _observed(self, item: _Seen) -> _Seen:
         if self.observer is not None:
