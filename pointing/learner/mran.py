@@ -39,6 +39,7 @@ without pickle.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections import deque
@@ -231,6 +232,7 @@ class MRAN:
         self.n_seen_ = 0
         self.error_window_: deque[float] = deque(maxlen=self.window)
         self.prune_counts_ = np.zeros(0, dtype=np.int64)
+        self._views: tuple[np.ndarray, ...] | None = None  # `_unit_views` of the theta_ it was made from
 
     @property
     def fitted_(self) -> bool:
@@ -250,25 +252,36 @@ class MRAN:
     def bias_(self) -> np.ndarray:
         return self.theta_[: self.n_outputs_]
 
+    def _unit_views(self) -> tuple[np.ndarray, ...]:
+        """theta_, its units (n_units, block), weights, centres and widths: views, so writing
+        to them writes theta_. Made once per theta_ array (a unit grown or pruned makes a new
+        one; an EKF step writes into it): the EKF reads them a dozen times a step."""
+        theta = self.theta_
+        views = getattr(self, "_views", None)
+        if views is not None and views[0] is theta:
+            return views
+        m, d = self.n_outputs_, self.n_inputs_
+        units = theta[m:].reshape(self.n_units_, self._block)
+        self._views = (theta, units, units[:, :m], units[:, m : m + d], units[:, self._block - 1])
+        return self._views
+
     def _units(self) -> np.ndarray:
-        # A view: writing to it writes theta_.
-        return self.theta_[self.n_outputs_ :].reshape(self.n_units_, self._block)
+        return self._unit_views()[1]
 
     @property
     def weights_(self) -> np.ndarray:
         """(n_units, n_outputs) view into theta_."""
-        return self._units()[:, : self.n_outputs_]
+        return self._unit_views()[2]
 
     @property
     def centers_(self) -> np.ndarray:
         """(n_units, n_inputs) view into theta_."""
-        m = self.n_outputs_
-        return self._units()[:, m : m + self.n_inputs_]
+        return self._unit_views()[3]
 
     @property
     def widths_(self) -> np.ndarray:
         """(n_units,) view into theta_; only s^2 enters f, so the sign of s is immaterial."""
-        return self._units()[:, self._block - 1]
+        return self._unit_views()[4]
 
     def e3_at(self, n: int) -> float:
         """The distance threshold for sample number n (0-based): max(e3_start * decay^n, e3_min),
@@ -323,7 +336,7 @@ class MRAN:
     def _gradient(self, diff: np.ndarray, r2: np.ndarray, phi: np.ndarray) -> np.ndarray:
         m = self.n_outputs_
         B = np.empty((m + diff.shape[0] * self._block, m))
-        B[:m] = np.eye(m)
+        B[:m] = _eye(m)
         B[m:] = self._gradient_rows(slice(None), diff, r2, phi)
         return B
 
@@ -341,7 +354,7 @@ class MRAN:
         ga = self.weights_[sel] * (2.0 * phi / s**2)[:, None]
         rows = np.concatenate(
             [
-                phi[:, None, None] * np.eye(m),  # d f / d a_k
+                phi[:, None, None] * _eye(m),  # d f / d a_k
                 diff[:, :, None] * ga[:, None, :],  # d f / d mu_k
                 ((r2 / s)[:, None] * ga)[:, None, :],  # d f / d s_k
             ],
@@ -392,7 +405,7 @@ class MRAN:
             width = self.kappa * (e3 if nearest < 0 else distance)
             self._grow(x, e, width)
         elif act is None:
-            self._ekf(np.eye(self.n_outputs_), e)
+            self._ekf(_eye(self.n_outputs_), e)
         elif self.winner_only:
             self._ekf_winner(act, e, nearest)
         else:
@@ -423,7 +436,8 @@ class MRAN:
         # (I - K B^T) P with the optimal K equals P - K S K^T = P - K (P B)^T, symmetric in
         # exact arithmetic; the symmetrisation removes round-off, Q0 I keeps it inside PD.
         P = self.P_ - K @ PB.T
-        P = 0.5 * (P + P.T)
+        P = P + P.T
+        P *= 0.5  # (P + P^T) / 2 as before, one array fewer
         P.flat[:: P.shape[0] + 1] += self.q0
         self.P_ = P
 
@@ -531,6 +545,14 @@ class MRAN:
     def load(cls, path: str | os.PathLike[str]) -> MRAN:
         """Read a file written by `save`; ConfigError naming the file and field on anything wrong."""
         return cls.from_arrays(read_npz(path), source=str(path))
+
+
+@functools.lru_cache(maxsize=8)
+def _eye(m: int) -> np.ndarray:
+    """The m x m identity, read-only, made once: the EKF needs it on every step."""
+    eye = np.eye(m)
+    eye.setflags(write=False)
+    return eye
 
 
 def _positive_definite(P: np.ndarray) -> bool:
