@@ -243,6 +243,7 @@ class Evaluation:
             big = self.reach_targets + self.point_targets >= SIDE_BY_SIDE_FROM
             workers = min(len(self.jobs), os.cpu_count() or 1) if big else 1
         self.side_by_side = workers > 1 and len(self.jobs) > 1
+        self.start_method: str | None = None  # how the processes were started ("fork" or "spawn"), once they were
         self._children: list[Any] = []
         self._inboxes: list[Any] = []
         self._out: Any = None
@@ -251,7 +252,8 @@ class Evaluation:
         """Spawn the processes now (once; nothing when the tests run in this process)."""
         if not self.side_by_side or self._children:
             return
-        context: Any = multiprocessing.get_context(self._start_method())
+        self.start_method = self._start_method()
+        context: Any = multiprocessing.get_context(self.start_method)
         self._out = context.Queue()
         for job in self.jobs:
             inbox = context.Queue()

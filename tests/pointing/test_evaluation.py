@@ -59,6 +59,33 @@ def test_processes_started_ahead_wait_for_the_map_and_give_the_same_numbers(lear
     assert not any(child.is_alive() for child in children)
 
 
+def test_processes_forked_by_a_process_of_one_thread_give_the_same_numbers(tmp_path):
+    """`pointing run` forks them before it opens anything (no thread, no physics client then)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "forked.py"
+    script.write_text(
+        "import tarfile, sys\n"
+        "from pathlib import Path\n"
+        "from pointing.learner.sensorimotor import SensorimotorMap\n"
+        "from pointing.run import checkpoint as ckpt\n"
+        "from pointing.run.evaluation import Evaluation, evaluate\n"
+        "from pointing.setup.config import load\n"
+        "if __name__ == '__main__':\n"
+        "    with tarfile.open(sys.argv[1]) as tar:\n"
+        "        tar.extractall(sys.argv[2], filter='data')\n"
+        "    learned = SensorimotorMap.from_file(ckpt.read(Path(sys.argv[2]) / 'checkpoint.npz').map)\n"
+        "    with Evaluation(load(None), seed=7, reach_targets=3, point_targets=3, workers=2) as ahead:\n"
+        "        ahead.start()\n"
+        "        forked = ahead.run(learned)\n"
+        "    alone = evaluate(load(None), learned, seed=7, reach_targets=3, point_targets=3, workers=1)\n"
+        "    print(ahead.start_method, forked == alone)\n")
+    done = subprocess.run([sys.executable, str(script), str(OLD_RUN), str(tmp_path / "run")], capture_output=True,
+                          text=True, timeout=300)
+    assert done.stdout.split() == ["fork", "True"], done.stderr[-2000:]
+
+
 def test_processes_started_but_never_given_a_map_end_when_closed():
     with Evaluation(load(None), seed=7, reach_targets=3, point_targets=3, workers=2) as ahead:
         ahead.start()

@@ -94,8 +94,9 @@ def test_report_prints_and_redraws_from_sweep_json(swept):
 
 
 def test_the_dask_engine_makes_the_same_runs(swept, tmp_path):
+    """One worker: seed 1 is made on the warm process that made seed 0 (`task.Worker`)."""
     root, config, _ = swept
-    done = _sweep("--seeds", "0-1", "--config", str(config), "--engine", "dask", "--jobs", JOBS,
+    done = _sweep("--seeds", "0-1", "--config", str(config), "--engine", "dask", "--jobs", "1",
                   "--out", str(tmp_path / "dask"))
     assert done.returncode == 0, done.stderr[-3000:]
     local, dask = _runs(root / "out"), _runs(tmp_path / "dask")
