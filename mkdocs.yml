@@ -50,6 +50,7 @@ nav:
   - Inside:
       - Architecture and the paper: ARCHITECTURE.md
       - Benchmarks: benchmarks.md
+      - Side by side: side-by-side.md
       - Changelog: changelog.md
 validation:
   omitted_files: warn
