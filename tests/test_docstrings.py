@@ -12,6 +12,8 @@ DOCUMENTED = [
     "hal.arm:ArmInterface", "hal.camera:Camera", "hal.demonstrator:Demonstrator", "hal.lifecycle:Lifecycle",
     "hal.registry:BackendDescriptor",  # SafeArm is documented by ArmInterface, which it implements
     "pointing.learner.mran:MRAN", "pointing.learner.sensorimotor:SensorimotorMap",
+    "pointing.learner.attempt:AttemptPolicy", "pointing.learner.habituation:Habituation",
+    "firmware_iface.cia402.client:Cia402Client",
 ]
 
 

@@ -307,7 +307,7 @@ class Cia402Client:
         return self._connected
 
     def now(self) -> float:
-        """The clock heartbeats are supervised (and, when manual, produced) on."""
+        """The clock heartbeats are supervised (and, when manual, produced) on, s. Raises nothing."""
         return self.supervision.now()
 
     def start(self) -> Cia402Client:
@@ -338,7 +338,8 @@ class Cia402Client:
             self.pdo.seed(joint.node_id)
 
     def close(self) -> None:
-        """Silence the host and leave the bus (shut down only if the client opened it)."""
+        """Silence the host and leave the bus (shut down only if the client opened it). Raises
+        what python-can's shutdown raises."""
         self.stop_host_heartbeat()
         self.supervision.supervised.clear()
         self.setpoints.clear()
@@ -458,11 +459,13 @@ class Cia402Client:
     # -- supervision ---------------------------------------------------------------------------
 
     def start_host_heartbeat(self) -> None:
-        """The host's heartbeat (python-can's periodic sender, or due for ``beat()``)."""
+        """The host's heartbeat (python-can's periodic sender, or due for ``beat()``). Raises
+        python-can's CanError when the bus refuses the periodic task."""
         self.supervision.start_host_heartbeat()
 
     def stop_host_heartbeat(self) -> None:
-        """Silence the host (the drives' heartbeat consumers and life guarding then fault them)."""
+        """Silence the host (the drives' heartbeat consumers and life guarding then fault them).
+        Raises nothing."""
         self.supervision.stop_host_heartbeat()
 
     def beat(self) -> None:
@@ -485,7 +488,7 @@ class Cia402Client:
 
     def sends(self, can_id: int) -> bool:
         """Whether ``can_id`` is one the host itself sends (NMT, its heartbeat, SDO requests,
-        RPDOs): received, it is our own echo."""
+        RPDOs): received, it is our own echo. Raises nothing."""
         return self.supervision.sends(can_id)
 
     def _screen(self, can_id: int, data: bytes) -> None:
@@ -547,7 +550,7 @@ class Cia402Client:
             self.drives.drive_to(nid, State.SWITCH_ON_DISABLED)
 
     def quick_stop_all(self) -> None:
-        """The emergency path, which never raises: quick stop to every drive, then wait at most
+        """The emergency path, which never raises (Raises nothing): quick stop to every drive, then wait at most
         ``QUICK_STOP_WAIT`` until every drive still heard from reports it is stopping or off."""
         self.drives.quick_stop_all(list(self._by_id))
 

@@ -124,27 +124,32 @@ class AttemptPolicy:
     # --- states and rewards -------------------------------------------------------------
 
     def sector_of(self, offset_px: np.ndarray) -> int:
+        """The angular sector (0..sectors-1) of a hand offset from the target, px. Raises nothing."""
         dx, dy = (float(v) for v in np.asarray(offset_px, dtype=float).reshape(2))
         width = 2.0 * math.pi / self.sectors
         return math.floor((math.atan2(dy, dx) + width / 2.0) / width) % self.sectors
 
     def ring_of(self, distance_px: float) -> int:
+        """The distance ring (0..n_rings-1) of a hand-target distance, px. Raises nothing."""
         # Only the inner edges separate rings; the last edge names the outer one's nominal end.
         return int(np.searchsorted(self.ring_edges_px[:-1], float(distance_px), side="right"))
 
     def state_of(self, hand_px: np.ndarray, target_px: np.ndarray) -> int:
-        """State index of the hand relative to the target."""
+        """State index of the hand relative to the target (both px). Raises nothing."""
         d = np.asarray(hand_px, dtype=float).reshape(2) - np.asarray(target_px, dtype=float).reshape(2)
         return self.sector_of(d) * self.n_rings + self.ring_of(float(np.hypot(d[0], d[1])))
 
     @staticmethod
     def reward(hand_px: np.ndarray, target_px: np.ndarray) -> float:
-        """Eq. (3) with the distance floored at 1 px: 1 / max(d, 1)."""
+        """Eq. (3) with the distance floored at 1 px: 1 / max(d, 1) (positions in px). Raises nothing."""
         d = np.asarray(hand_px, dtype=float).reshape(2) - np.asarray(target_px, dtype=float).reshape(2)
         return 1.0 / max(float(np.hypot(d[0], d[1])), 1.0)
 
     def apply(self, joints: np.ndarray, action: int, limits: Sequence[Any]) -> np.ndarray:
-        """Joints (rad) after one action, each joint clamped into its [lower, upper]."""
+        """Joints (rad) after one action, each joint clamped into its [lower, upper].
+
+        Raises ValueError for an action outside 0..n_actions-1 or joints and limits that do
+        not pair up."""
         if not 0 <= action < self.n_actions:
             raise ValueError(f"action must be in 0..{self.n_actions - 1}, got {action}")
         q = np.array(joints, dtype=float).reshape(-1)
@@ -189,33 +194,36 @@ class AttemptPolicy:
     def choose(self, state: int, temperature: float | None, rng: np.random.Generator,
                allowed: np.ndarray | None = None) -> int:
         """Draw an action by Eq. (2) among the `allowed` ones (`executable`; None: all);
-        temperature None means the current `temperature`."""
+        temperature None means the current `temperature`. Raises ValueError as `probabilities`."""
         return int(rng.choice(self.n_actions, p=self.probabilities(state, temperature, allowed)))
 
     def update(self, s: int, a: int, r: float, s_next: int, allowed_next: np.ndarray | None = None) -> float:
         """Eq. (1), the successor's max over its `allowed_next` actions (None: all); returns
-        the new Q(s, a)."""
+        the new Q(s, a). Raises ValueError when `allowed_next` allows nothing."""
         row = self.q[s_next] if allowed_next is None else self.q[s_next][np.asarray(allowed_next, dtype=bool)]
         target = r + self.gamma * float(row.max())
         self.q[s, a] = (1.0 - self.eta) * self.q[s, a] + self.eta * target
         return float(self.q[s, a])
 
     def raise_temperature(self) -> None:
-        """Stage (d): the robot lifts the temperature constraint itself."""
+        """Stage (d): the robot lifts the temperature constraint itself. Raises nothing."""
         self.temperature = self.t_high
 
     def lower_temperature(self) -> None:
+        """Back to the low temperature of attempts (stage (c)). Raises nothing."""
         self.temperature = self.t_low
 
     # --- checkpoints ----------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Plain lists and floats, for a JSON checkpoint."""
+        """Plain lists and floats, for a JSON checkpoint. Raises nothing."""
         return {"q": self.q.tolist(), "temperature": self.temperature}
 
     def load_state_dict(self, state: Mapping[str, Any], source: str = "attempt state", prefix: str = "") -> None:
-        """Restore `state_dict` output; ConfigError naming `source` and the field (after
-        `prefix`) if it is not a `PolicyState` for this table's states."""
+        """Restore `state_dict` output.
+
+        Raises ConfigError naming `source` and the field (after `prefix`) if it is not a
+        `PolicyState` for this table's states."""
         saved = validate(PolicyState, state, source, prefix, context={"states": self.n_states})
         self.q, self.temperature = np.array(saved.q, dtype=float), saved.temperature
 

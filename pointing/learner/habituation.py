@@ -73,7 +73,9 @@ class Habituation:
         return tuple(self._history)
 
     def step(self, S: float) -> float:
-        """Apply one stimulus S (1 familiar, 0 novel) and return the new G."""
+        """Apply one stimulus S (1 familiar, 0 novel) and return the new G.
+
+        Raises ValueError for an S that is not finite."""
         s = float(S)
         if not math.isfinite(s):
             raise ValueError(f"stimulus S must be finite, got {S}")
@@ -83,17 +85,19 @@ class Habituation:
         return self.G
 
     def reset(self) -> None:
-        """G back to G0, history cleared (a constraint was lifted)."""
+        """G back to G0, history cleared (a constraint was lifted). Raises nothing."""
         self._history = [self.g0]
 
     def state_dict(self) -> dict[str, Any]:
-        """Plain floats and lists, for a JSON checkpoint."""
+        """Plain floats and lists, for a JSON checkpoint. Raises nothing."""
         return {"G": self.G, "t": self.t, "history": list(self._history)}
 
     def load_state_dict(self, state: Mapping[str, Any], source: str = "habituation state",
                         prefix: str = "") -> None:
-        """Restore `state_dict` output; ConfigError naming `source` and the field (after
-        `prefix`) if it is not a `HabituationState` within this G0."""
+        """Restore `state_dict` output.
+
+        Raises ConfigError naming `source` and the field (after `prefix`) if it is not a
+        `HabituationState` within this G0."""
         saved = validate(HabituationState, state, source, prefix, context={"g0": self.g0})
         self._history = list(saved.history)
 
