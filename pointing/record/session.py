@@ -13,7 +13,9 @@ import itertools
 import json
 import logging
 import math
+import os
 import re
+import resource
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -144,12 +146,13 @@ class SessionRecorder:
 
     def _unwritable(self, reason: str) -> ConfigError:
         # The writer's words vary (the OS's "File too large", Rust's "file too large (os error
-        # 27)"): what the lab must do is the same, so it is said the same way.
+        # 27)", or a later error of a thread that met it first): what the lab must do is the
+        # same, so the cause is read off the file and the disk where the words do not say it.
         lowered = reason.lower()
         said = next((words for words, signs in (("File too large", ("file too large", "os error 27")),
                                                  ("No space left on device", ("no space left", "os error 28",
                                                                               "storage full")))
-                     if any(sign in lowered for sign in signs)), reason[-120:])
+                     if any(sign in lowered for sign in signs)), None) or _limit_met(self.path) or reason[-120:]
         return ConfigError(str(self.path), "", f"cannot be written ({said}); make room or raise the file-size "
                            "limit, then `pointing run --resume` the run: it goes on from its last checkpoint")
 
@@ -159,6 +162,24 @@ class SessionRecorder:
         stamp = {"seq": next(self._seq), "tick": self.tick() if tick is None else tick,
                  "backend_time_s": self.backend_time()}
         self._channels[topic].log({**stamp, **message}, log_time=log_time)
+
+
+def _limit_met(path: Path | None) -> str | None:
+    """Which limit a file at `path` has met, if one: the process's file-size limit (within a
+    chunk of it) or a disk with no room left; None when neither explains a failed write."""
+    if path is None:
+        return None
+    try:
+        size = path.stat().st_size
+        disk = os.statvfs(path.parent)
+    except OSError:
+        return None
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    if soft != resource.RLIM_INFINITY and size + (1 << 20) >= soft:
+        return "File too large"
+    if disk.f_bavail * disk.f_frsize < (1 << 20):
+        return "No space left on device"
+    return None
 
 
 def _number(value: float) -> str:

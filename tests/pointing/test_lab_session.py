@@ -86,7 +86,9 @@ def _person_session(config: Path, calibration: Path, backend: str, out: Path) ->
                                                    "view": session.view}
 
 
-@pytest.mark.parametrize("backend", ["serial-emu", "can-emu"])
+# On the serial line, where the scripted comparison runs too; the person's code is the same on
+# every backend, and the CAN protocol's runs are covered by the can-emu drills and contract suite.
+@pytest.mark.parametrize("backend", ["serial-emu"])
 def test_a_person_rehearses_the_lab_session_through_the_real_protocol_code(tmp_path, backend):
     config, calibration = _lab(tmp_path, backend)
     code, said, seen = _person_session(config, calibration, backend, tmp_path / "person")

@@ -23,8 +23,8 @@ def straight(tmp_path_factory):
     return config, metrics(directory / "run")
 
 
+# SIGTERM takes the same path (pointing.signals); its own drills are in test_stops_outside_the_loop.
 @pytest.mark.parametrize(("signum", "code", "stage", "times"), [(signal.SIGINT, 130, "c_attempt", 1),
-                                                                  (signal.SIGTERM, 143, "c_attempt", 1),
                                                                   (signal.SIGINT, 130, "b_reach_in_range", 2)])
 def test_a_signal_stops_at_a_tick_checkpoints_and_the_run_resumes_to_its_end(
         tmp_path, straight, signum, code, stage, times):
