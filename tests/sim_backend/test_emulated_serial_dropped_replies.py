@@ -23,7 +23,7 @@ from tests.pointing.run_helpers import QUICK_RUN, STAGES
 
 pytestmark = pytest.mark.slow
 
-CONFIG = QUICK_RUN.replace("max_stimuli_per_stage = 100", "max_stimuli_per_stage = 40") + """\
+CONFIG = QUICK_RUN + """\
 [sim.dynamixel]
 fast_sync_read = false
 drop_p = 0.05
