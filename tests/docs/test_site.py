@@ -69,7 +69,7 @@ def test_the_readme_is_short_and_opens_with_the_two_commands() -> None:
     first_block = README.split("```")[1].strip().splitlines()
     assert first_block == [
         "python3 -m venv .venv && .venv/bin/pip install -q -e . && .venv/bin/pointing run",
-        "python3 -m venv .venv && .venv/bin/pip install -q -e '.[test]' && .venv/bin/python -m pytest",
+        "python3 -m venv .venv && .venv/bin/pip install -q --no-compile -e '.[test]' && .venv/bin/python -m pytest",
     ]
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()
     assert ci[-1] == first_block[1], "CI runs the README's test command verbatim"
