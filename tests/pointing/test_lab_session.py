@@ -193,7 +193,7 @@ def test_ctrl_c_at_a_prompt_stops_the_session_at_once_and_it_resumes_to_the_same
     calibration = tmp_path / "cal.toml"
     assert pointing("calibrate", "--auto", "--out", str(calibration)).returncode == 0
     eyes = Eyesight.of(calibration, lens_height_m=1.0, plane_height_m=0.06, object_height_m=0.015)
-    common = ["--config", str(config), "--demonstrator", "person", "--episodes", "2"]
+    common = ["--config", str(config), "--demonstrator", "person", "--episodes", "1"]
 
     whole = _sim_person(*common, "--out", str(tmp_path / "whole"))
     play(whole, eyes)

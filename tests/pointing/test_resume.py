@@ -8,15 +8,15 @@ import time
 import numpy as np
 import pytest
 
-from tests.pointing.run_helpers import comparable, metrics, pointing, short_config, start, wait_for_stage
+from tests.pointing.run_helpers import comparable, metrics, pointing, quick_config, short_config, start, wait_for_stage
 
 pytestmark = pytest.mark.slow
 
 
 def test_killed_and_resumed_run_ends_like_the_uninterrupted_one(tmp_path):
-    # Six episodes: the kill comes 0.3 s after the log shows stage (c), and two episodes and
-    # the evaluation took only 0.6 s from there on this machine.
-    config = short_config(tmp_path, episodes=6)
+    # Six episodes: the kill follows the first checkpoint of stage (c) at once, and four more
+    # episodes and the evaluation lie ahead of it however loaded the machine.
+    config = quick_config(tmp_path, episodes=6)
     straight = tmp_path / "straight"
     assert pointing("run", "--config", str(config), "--out", str(straight)).returncode == 0
 

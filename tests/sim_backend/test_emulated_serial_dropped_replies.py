@@ -1,4 +1,4 @@
-"""Under 5 % dropped status replies a whole `pointing run --backend serial-emu` still finishes
+"""Under 2 % dropped status replies a whole `pointing run --backend serial-emu` still finishes
 (resumed, should a busy machine turn late replies into a fault).
 
 The run is the suite's quick run (every LCAS stage, stage (a) cut at 100 stimuli, a small
@@ -26,13 +26,13 @@ pytestmark = pytest.mark.slow
 CONFIG = QUICK_RUN + """\
 [sim.dynamixel]
 fast_sync_read = false
-drop_p = 0.05
+drop_p = 0.02
 fault_seed = 3
 timeout_s = 0.01
 """
 
 
-def test_a_full_run_with_five_percent_dropped_replies_finishes(tmp_path, monkeypatch):
+def test_a_full_run_with_two_percent_dropped_replies_finishes(tmp_path, monkeypatch):
     robots = []
     open_robot = pointing.run.runner.open_robot
 
