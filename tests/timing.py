@@ -10,6 +10,7 @@ on a machine slower or busier than any seen.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections.abc import Callable
 
@@ -22,9 +23,15 @@ def scaled(seconds: float) -> float:
     return seconds * SCALE
 
 
-def wait_until(predicate: Callable[[], bool], backstop_s: float = BACKSTOP_S, poll_s: float = 0.005) -> bool:
+def wait_until(predicate: Callable[[], bool], backstop_s: float = BACKSTOP_S, poll_s: float = 0.005,
+               changed: threading.Condition | None = None) -> bool:
     """True once another thread or process has made `predicate` true; False only at the
-    backstop. The poll is how often the state is looked at, not a wait for time to pass."""
+    backstop. With `changed`, the condition the code under test notifies when its state
+    changes, it waits on that event; without one (a process, a thread that publishes none)
+    it looks every `poll_s`, which is how often the state is read, not a wait for time."""
+    if changed is not None:
+        with changed:
+            return changed.wait_for(predicate, backstop_s)
     deadline = time.monotonic() + backstop_s
     while not predicate():
         if time.monotonic() >= deadline:

@@ -83,6 +83,12 @@ class PtyChainServer:
 
     # --- instructions --------------------------------------------------------------------------
 
+    @property
+    def changed(self) -> threading.Condition:
+        """Notified after every instruction handled: what a caller waiting on the chain's
+        state (a goal applied, a record logged) waits on instead of polling."""
+        return self._handled_changed
+
     def wait_until_handled(self, count: int, timeout_s: float) -> bool:
         """Until `handled` reaches `count`; False when `timeout_s` passed first."""
         with self._handled_changed:

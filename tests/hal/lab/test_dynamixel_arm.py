@@ -77,7 +77,7 @@ def holds(emulator, ids) -> bool:
     def held() -> bool:
         servos = [emulator.servo(i) for i in ids]
         return all(s.get("goal_position") == s.get("present_position") for s in servos)
-    return wait_until(held)
+    return wait_until(held, changed=emulator.changed)
 
 
 def ticks(device_id: int, radians: float) -> float:
@@ -459,7 +459,7 @@ def test_serial_emu_identity_is_stable_across_runs():
 
 def _goals_after(emulator, count: int) -> list:
     """The goal records beyond the first `count`, once the (reply-less) sync write is served."""
-    wait_until(lambda: len(emulator.goal_log) > count)
+    wait_until(lambda: len(emulator.goal_log) > count, changed=emulator.changed)
     return emulator.goal_log[count:]
 
 
