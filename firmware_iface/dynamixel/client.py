@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import struct
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar, Unpack
 
-import serial
-
-from firmware_iface.serial_bus.transaction import BusClient, ClientStats, Pending
+from firmware_iface.serial_bus.transaction import BusClient, ClientOptions, ClientStats, Pending
 
 from . import protocol
 from .control_table import OPERATING_MODES, Register, hardware_error_names
@@ -35,7 +33,7 @@ class PingResult:
     firmware_version: int
 
 
-class DynamixelClient(BusClient):
+class DynamixelClient(BusClient[ModelSpec]):
     """Talks Protocol 2.0 to a chain of servos on one serial port (the request/retry engine,
     its class knobs `timeout_s` / `retries` and per-call `retries=` are `BusClient`'s).
 
@@ -46,20 +44,13 @@ class DynamixelClient(BusClient):
     refusals: ClassVar[tuple[type[DynamixelError], ...]] = (StatusError,)
     has_fast_sync_read: ClassVar[bool] = True
 
-    def __init__(
-        self,
-        url: str,
-        *,
-        baudrate: int | None = None,
-        timeout_s: float | None = None,
-        retries: int | None = None,
-        spec: ModelSpec = XM430_W350,
-        open_port: Callable[..., Any] = serial.serial_for_url,
-    ) -> None:
-        self.spec = spec
+    decoder = PacketDecoder
+    default_spec = XM430_W350
+
+    def __init__(self, url: str, **options: Unpack[ClientOptions]) -> None:
+        """`BusClient`'s arguments; a servo's model is `spec` until its ping names another."""
         self.models: dict[int, ModelSpec] = {}  # by servo id, once known; `spec` for the others
-        super().__init__(url, PacketDecoder(), baudrate=baudrate, timeout_s=timeout_s, retries=retries,
-                         open_port=open_port)
+        super().__init__(url, **options)
 
     # --- instructions ------------------------------------------------------------------------
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
-from firmware_iface.serial_bus.pty_server import PtyChainServer
+from firmware_iface.serial_bus.servo_chain_server import ServoChainServer
 
 from .chain import REPLY_LEVELS, ServoChain
 from .errors import RESULT_FAIL, ChecksumError
@@ -18,12 +18,12 @@ from .faults import LineFaults
 from .models import XM430_W350, ModelSpec
 from .protocol import BROADCAST_ID, Packet, PacketDecoder
 from .records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
-from .servo_model import HW_OVERLOAD_BIT, EmulatedServo
+from .servo_model import EmulatedServo
 
 __all__ = ["DynamixelChainEmulator"]
 
 
-class DynamixelChainEmulator(PtyChainServer):
+class DynamixelChainEmulator(ServoChainServer[EmulatedServo]):
     """Stateful emulator of a daisy chain of Dynamixel X-series servos on a pseudo-terminal.
 
     Each servo has its model's control table (`models.MODELS`) as a byte array and follows the ROBOTIS
@@ -66,6 +66,7 @@ class DynamixelChainEmulator(PtyChainServer):
     servo on the chain) or no reply at all.
     """
 
+    chain: ServoChain
     thread_name = "dynamixel-emulator"
 
     def __init__(
@@ -102,30 +103,7 @@ class DynamixelChainEmulator(PtyChainServer):
         """Instructions whose CRC did not match, answered with a CRC error."""
         return self.checksum_errors
 
-    # --- the servos --------------------------------------------------------------------------
-
-    def servo(self, device_id: int) -> EmulatedServo:
-        servo = self.chain.find(device_id)
-        if servo is None:
-            raise KeyError(f"no servo with id {device_id} on the chain {self.port}")
-        return servo
-
-    def set_stuck(self, device_id: int, stuck: bool = True) -> None:
-        with self.lock:
-            self.servo(device_id).stuck = stuck
-
-    def inject_hardware_error(self, device_id: int, bit: int = HW_OVERLOAD_BIT) -> None:
-        with self.lock:
-            self.servo(device_id).raise_hardware_error(bit)
-
-    def set_joint_ticks(self, device_id: int, ticks: float) -> None:
-        with self.lock:
-            self.servo(device_id).set_joint_ticks(ticks)
-
     # --- the instructions --------------------------------------------------------------------
-
-    def _answer(self, packet: Packet) -> list[bytes]:
-        return self.chain.answer(packet)
 
     def _fault_reply(self, packet: Packet) -> list[bytes]:
         level = REPLY_LEVELS.get(packet.instruction)

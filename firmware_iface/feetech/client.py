@@ -10,11 +10,9 @@ The control cycle is one `sync_write` of the goals plus one `sync_read` of the p
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
-
-import serial
+from typing import ClassVar
 
 from firmware_iface.serial_bus.errors import BusError, HardwareAlert, PacketError
 from firmware_iface.serial_bus.transaction import BusClient, Pending
@@ -33,26 +31,15 @@ class PingResult:
     firmware_version: int  # major * 256 + minor, as the table keeps them
 
 
-class FeetechClient(BusClient):
+class FeetechClient(BusClient[ModelSpec]):
     """Talks to a chain of Feetech STS servos on one serial port (1 Mbit/s by default, the
     servos' factory rate)."""
 
     baudrate: ClassVar[int] = 1_000_000
     has_fast_sync_read: ClassVar[bool] = False
 
-    def __init__(
-        self,
-        url: str,
-        *,
-        baudrate: int | None = None,
-        timeout_s: float | None = None,
-        retries: int | None = None,
-        spec: ModelSpec = STS3215,
-        open_port: Callable[..., Any] = serial.serial_for_url,
-    ) -> None:
-        self.spec = spec
-        super().__init__(url, PacketDecoder(), baudrate=baudrate, timeout_s=timeout_s, retries=retries,
-                         open_port=open_port)
+    decoder = PacketDecoder
+    default_spec = STS3215
 
     # --- instructions ------------------------------------------------------------------------
 

@@ -18,20 +18,21 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 
 from firmware_iface.serial_bus.faults import LineFaults
-from firmware_iface.serial_bus.pty_server import PtyChainServer
 from firmware_iface.serial_bus.records import LOG_LIMIT, BoundedLog, GoalRecord, Refusal
+from firmware_iface.serial_bus.servo_chain_server import ServoChainServer
 
 from .chain import ServoChain
-from .memory_table import OVERLOAD_BIT, STS3215, ModelSpec
-from .protocol import Packet, PacketDecoder
+from .memory_table import STS3215, ModelSpec
+from .protocol import PacketDecoder
 from .servo_model import EmulatedServo
 
 __all__ = ["FeetechChainEmulator"]
 
 
-class FeetechChainEmulator(PtyChainServer):
+class FeetechChainEmulator(ServoChainServer[EmulatedServo]):
     """Stateful emulator of a daisy chain of Feetech STS3215 servos on a pseudo-terminal."""
 
+    chain: ServoChain
     thread_name = "feetech-emulator"
 
     def __init__(
@@ -55,27 +56,6 @@ class FeetechChainEmulator(PtyChainServer):
         ]
         self.chain = ServoChain(self.servos)
 
-    def servo(self, device_id: int) -> EmulatedServo:
-        servo = self.chain.find(device_id)
-        if servo is None:
-            raise KeyError(f"no servo with id {device_id} on the chain {self.port}")
-        return servo
-
-    def set_stuck(self, device_id: int, stuck: bool = True) -> None:
-        with self.lock:
-            self.servo(device_id).stuck = stuck
-
-    def inject_hardware_error(self, device_id: int, bit: int = OVERLOAD_BIT) -> None:
-        with self.lock:
-            self.servo(device_id).raise_hardware_error(bit)
-
-    def set_joint_ticks(self, device_id: int, ticks: float) -> None:
-        with self.lock:
-            self.servo(device_id).set_joint_ticks(ticks)
-
     def power_cycle(self, device_id: int) -> None:
         with self.lock:
             self.servo(device_id).power_cycle()
-
-    def _answer(self, packet: Packet) -> list[bytes]:
-        return self.chain.answer(packet)

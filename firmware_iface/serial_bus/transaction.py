@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol, Self
+from typing import Any, ClassVar, Generic, Protocol, Self, TypedDict, TypeVar
 
 import serial
 
@@ -75,8 +75,27 @@ class Pending:
     replies: dict[int, Any] = field(default_factory=dict)
 
 
-class BusClient:
+SpecT = TypeVar("SpecT")
+
+
+class ClientOptions(TypedDict, total=False):
+    """`BusClient`'s keyword arguments, for a subclass whose constructor adds to it."""
+
+    baudrate: int | None
+    timeout_s: float | None
+    retries: int | None
+    spec: Any
+    open_port: Callable[..., Any]
+
+
+class BusClient(Generic[SpecT]):
     """One serial port, one request at a time, retries counted.
+
+    A protocol's client says its packets' `decoder` and its servos' `default_spec` (the model
+    a servo is taken for until it says otherwise) as class attributes, and shares this
+    constructor: `url` (a port, or any URL pyserial opens), `baudrate` (bit/s; the class's
+    when None), `timeout_s` and `retries` (the class's when None), `spec` (`default_spec`
+    when None) and `open_port` (pyserial's `serial_for_url`, or a test's port).
 
     `timeout_s` and `retries` are class attributes so tests (and slow bridges) can change
     them for every client of a protocol at once; instances may override them in the
@@ -90,24 +109,27 @@ class BusClient:
     retries: int = 2
     baudrate: ClassVar[int] = 57600
     refusals: ClassVar[tuple[type[BusError], ...]] = ()
+    decoder: ClassVar[type[Decoder]]
+    default_spec: ClassVar[Any]
 
     def __init__(
         self,
         url: str,
-        decoder: Decoder,
         *,
         baudrate: int | None = None,
         timeout_s: float | None = None,
         retries: int | None = None,
+        spec: SpecT | None = None,
         open_port: Callable[..., Any] = serial.serial_for_url,
     ) -> None:
+        self.spec: SpecT = self.default_spec if spec is None else spec
         if timeout_s is not None:
             self.timeout_s = timeout_s
         if retries is not None:
             self.retries = retries
         self.url = url
         self.stats = ClientStats()
-        self._decoder = decoder
+        self._decoder = self.decoder()
         self._port = open_port(url, baudrate=baudrate or self.baudrate, timeout=self.timeout_s)
         self._late_reply_possible = False  # a request timed out: its reply may still be on its way
 
