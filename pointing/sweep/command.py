@@ -42,8 +42,12 @@ def main(args: argparse.Namespace) -> int:
     if args.report is not None:
         _check_alone(args)
         doc = report.read(args.report)
+        picture = report.picture(doc, args.report)
+        if args.markdown:
+            print(report.markdown(doc), end="")
+            return 0
         out.print(report.table(doc))
-        out.print(f"sweep: {args.report / report.FILE}   picture: {report.picture(doc, args.report)}")
+        out.print(f"sweep: {args.report / report.FILE}   picture: {picture}")
         return 0
     _check_flags(args)
     seeds = parse_seeds(args.seeds)
@@ -145,6 +149,8 @@ def _check_alone(args: argparse.Namespace) -> None:
 
 
 def _check_flags(args: argparse.Namespace) -> None:
+    if args.markdown:
+        raise ConfigError("--markdown", "", "only with --report DIR (it prints that sweep's table as Markdown)")
     if args.seeds is None:
         raise ConfigError("--seeds", "", "is needed, e.g. --seeds 0-31 (or --report DIR alone, to redraw a sweep)")
     if args.out is None:

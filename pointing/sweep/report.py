@@ -235,29 +235,55 @@ def _spread(s: dict[str, Any]) -> str:
     return f"{_number(s['mean'])} [{_number(low)}, {_number(high)}] ({_number(s['min'])}-{_number(s['max'])})"
 
 
-def table(doc: dict[str, Any]) -> Table:
-    """Measures by config: mean [95 % CI of the mean] (min-max); then each target's share."""
-    labels = [c["label"] for c in doc["configs"]]
+def _title(doc: dict[str, Any]) -> str:
     seeds = doc["seeds"]
     # Compared pairwise, not with a range: a hand-edited 0 and 10**12 must not build a list.
     steps = all(b - a == 1 for a, b in zip(seeds, seeds[1:]))
     shown = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 and steps else ",".join(map(str, seeds))
-    result = Table(title=f"sweep: seeds {shown}, {len(doc['runs'])} runs",
-                   caption="mean [95 % bootstrap CI of the mean] (min-max); targets: runs meeting them")
+    return f"sweep: seeds {shown}, {len(doc['runs'])} runs"
+
+
+CAPTION = "mean [95 % bootstrap CI of the mean] (min-max); targets: runs meeting them"
+
+
+def _rows(doc: dict[str, Any]) -> list[tuple[list[str], bool]]:
+    """The report's rows, each its cells and whether a section ends after it."""
+    aggregates = [doc["aggregate"][c["label"]] for c in doc["configs"]]
+    rows = [(["runs finished / failed", *[f"{a['finished']} / {a['failed']}" for a in aggregates]], False)]
+    for name in MEASURES:
+        rows.append(([name, *[_spread(a["measures"][name]) for a in aggregates]],
+                     name == EVALUATION[-1] or name == LEARNING[-1]))
+    for target in TARGETS:  # their own order: sweep.json's keys are sorted
+        name = target.measure
+        rows.append(([f"{target.source}: {name} {target.text}",
+                      *[f"{a['targets'][name]['met']} of {a['targets'][name]['of']}" for a in aggregates]], False))
+    return rows
+
+
+def table(doc: dict[str, Any]) -> Table:
+    """Measures by config: mean [95 % CI of the mean] (min-max); then each target's share."""
+    result = Table(title=_title(doc), caption=CAPTION)
     result.add_column("measure")
     for c in doc["configs"]:
         # Text, not markup: a config's path or its stem may hold brackets, as in [bold].
         result.add_column(Text(f"{c['label']}\n{c['config']}"), justify="right")
-    aggregates = [doc["aggregate"][label] for label in labels]
-    result.add_row("runs finished / failed", *[f"{a['finished']} / {a['failed']}" for a in aggregates])
-    for name in MEASURES:
-        result.add_row(name, *[Text(_spread(a["measures"][name])) for a in aggregates],
-                       end_section=name == EVALUATION[-1] or name == LEARNING[-1])
-    for target in TARGETS:  # their own order: sweep.json's keys are sorted
-        name = target.measure
-        cells = [f"{a['targets'][name]['met']} of {a['targets'][name]['of']}" for a in aggregates]
-        result.add_row(f"{target.source}: {name} {target.text}", *cells)
+    for (name, *cells), end_section in _rows(doc):
+        result.add_row(name, *[Text(cell) for cell in cells], end_section=end_section)
     return result
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    """The report's table as a Markdown table (for a README), its title and caption in a line
+    after it; the configs are named by their labels."""
+    def line(cells: Sequence[str]) -> str:
+        # A label is a file's stem: a backslash, a bar or a line break in it must not end its cell.
+        return "| " + " | ".join(cell.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+                                 for cell in cells) + " |"
+
+    labels = [c["label"] for c in doc["configs"]]
+    lines = [line(["measure", *labels]), line(["---", *["---:"] * len(labels)])]
+    lines += [line(cells) for cells, _ in _rows(doc)]
+    return "\n".join(lines) + f"\n\n{_title(doc)}; {CAPTION}.\n"
 
 
 def picture(doc: dict[str, Any], out: Path) -> Path:

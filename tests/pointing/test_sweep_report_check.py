@@ -236,3 +236,43 @@ def test_an_interval_that_ends_an_ulp_inside_its_mean_is_drawn(tmp_path):
     doc = _one()
     doc["aggregate"]["quick-1"]["measures"]["reach_success_rate"].update(mean=math.nextafter(0.1, 1), ci95=[0.1, 0.1])
     assert report.picture(doc, tmp_path).is_file()
+
+
+def _cells(line: str) -> list[str]:
+    """A Markdown table row's cells, as GitHub reads them: a backslash escapes the next character."""
+    assert line.startswith("| ") and line.endswith(" |"), line
+    cells, cell, chars = [], "", iter(line[2:-2])
+    for char in chars:
+        if char == "\\":
+            cell += next(chars)
+        elif char == "|":
+            assert cell.endswith(" "), line
+            cells.append(cell[:-1])
+            cell = next(chars)
+            assert cell == " ", line
+            cell = ""
+        else:
+            cell += char
+    return [*cells, cell]
+
+
+@settings(max_examples=8, deadline=None)
+@given(documents())
+def test_the_markdown_table_holds_the_reports_rows_cell_for_cell(doc):
+    lines = report.markdown(doc).splitlines()
+    labels = [c["label"].replace("\n", " ") for c in doc["configs"]]
+    table, (blank, footer) = lines[:-2], lines[-2:]
+    assert [c.replace("\n", " ") for c in _cells(table[0])] == ["measure", *labels]
+    assert _cells(table[1]) == ["---", *["---:"] * len(labels)]
+    rows = [_cells(line) for line in table[2:]]
+    assert [row[0] for row in rows[1:len(MEASURES) + 1]] == list(MEASURES)
+    aggregates = [doc["aggregate"][c["label"]] for c in doc["configs"]]
+    assert rows[0][1:] == [f"{a['finished']} / {a['failed']}" for a in aggregates]
+    assert all(len(row) == len(labels) + 1 for row in rows)
+    assert blank == "" and footer.startswith("sweep: seeds ") and f"{len(doc['runs'])} runs" in footer
+
+
+def test_markdown_comes_with_report_only(capsys, tmp_path):
+    assert main(["sweep", "--markdown", "--seeds", "0", "--out", str(tmp_path / "s")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "pointing: error: --markdown: only with --report DIR (it prints that sweep's table as Markdown)")

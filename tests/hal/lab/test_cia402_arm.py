@@ -316,12 +316,18 @@ def test_a_write_after_a_stop_is_refused_and_never_re_enables_the_drives(active)
 def test_below_the_safety_layer_a_target_outside_the_limits_is_refused(active):
     emulator, arm, _, _ = active
     before = {n: list(emulator[n].received_targets) for n in IDS}
+    sent = dict(arm._sent)
     lim1, lim2 = SPEC.limits
     for target in ([lim1.upper + math.radians(0.01), lim2.lower + 0.1],
                    [lim1.lower + 0.1, lim2.lower - math.radians(1.0)]):
         with pytest.raises(UnsafeCommandError, match="outside its limits"):
             arm.command(np.array(target))
-    assert {n: list(emulator[n].received_targets) for n in IDS} == before  # nothing was sent
+    # Nothing was sent: no drive received a target it had not received before, or the one the
+    # fixture's last command set (on a loaded machine its frames may be handled only now).
+    assert arm._sent == sent
+    for n in IDS:
+        allowed = set(before[n]) | ({sent[n]} if n in sent else set())
+        assert set(emulator[n].received_targets) <= allowed, (n, before[n], list(emulator[n].received_targets))
     assert arm.fault is None  # a refusal is not a device fault
 
 
