@@ -10,6 +10,7 @@ safety layer nothing clips: a backend refuses a target outside its limits.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -291,7 +292,8 @@ class Arm(Lifecycle, ABC):
         """For a backend whose units are the spec's radians: a target outside the limits is
         refused. Compared exactly: the safety layer clips to these very floats, so a clipped
         target is equal to its limit, not a rounding away from it."""
-        for name, lim, value in zip(self.joint_names, self.spec.limits, positions, strict=True):
+        # Python floats, not numpy scalars: the same comparisons, at a fraction of the cost (every command).
+        for name, lim, value in zip(self.joint_names, self.spec.limits, positions.tolist(), strict=True):
             if not lim.lower <= value <= lim.upper:
                 raise UnsafeCommandError(
                     self.device_name,
@@ -306,7 +308,8 @@ class Arm(Lifecycle, ABC):
                 self.device_name,
                 f"{what} needs {len(self.joint_names)} positions, got shape {target.shape}",
             )
-        if not np.isfinite(target).all():
+        # Python floats: the same test as np.isfinite's, at a fraction of its per-call cost (every command).
+        if not all(map(math.isfinite, target.tolist())):
             raise UnsafeCommandError(self.device_name, f"non-finite {what} refused: {target}")
         return target
 

@@ -28,7 +28,7 @@ from hal.errors import (
 from hal.homing import Homeable
 from hal.lifecycle import LifecycleState
 from hal.spec import ArmSpec, SafetySpec
-from hal.types import CommandResult, JointState
+from hal.types import CommandResult, JointState, frozen
 
 __all__ = ["Motion", "MoveResult", "Observer", "SafeArm"]
 
@@ -269,6 +269,7 @@ class SafeArm:
             probe = self.limit(positions)
             reasons: list[str] = []
             goal = self._clip_to_limits(probe.requested, reasons)
+            goal.setflags(write=False)  # every step's CommandResult shares it (`hal.types.frozen`)
             target = CommandResult(probe.requested, goal, bool(reasons), tuple(reasons))
             deadline = clock.now() + timeout
             period = self.safety.control_period
@@ -278,15 +279,19 @@ class SafeArm:
                 # `limit(goal)` without its checks of the goal, which passed above (the goal is
                 # finite, of the arm's size and inside the limits): only the rate limit acts.
                 step_reasons: list[str] = []
-                sent = self._rate_limited(goal, step_reasons)
-                step = CommandResult(goal, sent, sent.tolist() != goal_list, tuple(step_reasons))
-                self._send(step.sent)
-                self._observed(step)
+                sent_list = goal_list if self._setpoint is None else self._stepped(goal_list, step_reasons)
+                sent = frozen(sent_list)
+                step = CommandResult(goal, sent, sent_list != goal_list, tuple(step_reasons))
+                self._send(sent)
+                if self.observer is not None:
+                    self.observer(step)
                 clock.sleep(period)
-                state = self._observed(self.arm.read())
+                state = self.arm.read()
+                if self.observer is not None:
+                    self.observer(state)
                 self.check_held(state)
-                arrived = all(abs(q - g) <= tolerance for q, g in zip(state.positions.tolist(), goal_list))
-                if arrived and self._setpoint is not None and self._setpoint.tolist() == goal_list:
+                if (sent_list == goal_list
+                        and all(abs(q - g) <= tolerance for q, g in zip(state.positions.tolist(), goal_list))):
                     self._watchdog_armed = False
                     return MoveResult(state, target)
                 if clock.now() > deadline:
@@ -365,20 +370,26 @@ class SafeArm:
     def _rate_limited(self, target: np.ndarray, reasons: list[str]) -> np.ndarray:
         if self._setpoint is None:
             return target
+        return frozen(self._stepped(target.tolist(), reasons))
+
+    def _stepped(self, target: list[float], reasons: list[str]) -> list[float]:
+        """The set-point one rate-limited step from the last one towards `target` (rad, one per
+        joint, finite), clipped to the limits; what limited it appended to `reasons`."""
+        assert self._setpoint is not None
         elapsed = max(0.0, self.arm.clock.now() - self._last_sent_time)
         max_step = self.safety.max_speed * min(elapsed, self.safety.control_period)
         # Per joint in Python floats: the very IEEE operations numpy's minimum, maximum and
         # subtraction make (all finite here), without their per-call cost on a handful of
         # joints, twice a control cycle.
         sent = []
-        for i, (goal, at, low, high) in enumerate(zip(target.tolist(), self._setpoint.tolist(), self._low_list,
+        for i, (goal, at, low, high) in enumerate(zip(target, self._setpoint.tolist(), self._low_list,
                                                       self._high_list)):
             step = goal - at
             if abs(step) > max_step:
                 reasons.append(f"{self.joint_names[i]} rate-limited to {math.degrees(self.safety.max_speed):.1f} deg/s")
             # Clipping after the step keeps a set-point that started outside new limits moving in.
             sent.append(min(max(at + min(max(step, -max_step), max_step), low), high))
-        return np.array(sent)
+        return sent
 
     def _observed(self, item: _Seen) -> _Seen:
         if self.observer is not None:
@@ -387,7 +398,7 @@ class SafeArm:
 
     def _send(self, sent: np.ndarray) -> None:
         self.arm.command(sent)
-        self._setpoint = sent.copy()
+        self._setpoint = frozen(sent)  # a copy unless read-only already: it is never written in place
         self._last_sent_time = self.arm.clock.now()
 
     def _watch(self) -> None:

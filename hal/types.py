@@ -6,8 +6,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+_FLOAT = np.dtype(float)
 
-def _frozen_array(values: object) -> np.ndarray:
+
+def frozen(values: object) -> np.ndarray:
+    """`values` as a read-only float array: an array made so (float, owning its data,
+    read-only) is itself, since nothing can change it under anyone; anything else is copied.
+    The move loop hands each of its set-points to two of these. Raises ValueError or
+    TypeError when `values` is not numbers."""
+    if type(values) is np.ndarray and values.dtype is _FLOAT and values.base is None and not values.flags.writeable:
+        return values
     array = np.array(values, dtype=float)
     array.setflags(write=False)
     return array
@@ -23,7 +31,7 @@ class JointState:
     held: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "positions", _frozen_array(self.positions))
+        object.__setattr__(self, "positions", frozen(self.positions))
         if self.positions.shape != (len(self.names),):
             raise ValueError(
                 f"JointState: {len(self.names)} names but positions of shape {self.positions.shape}"
@@ -66,5 +74,5 @@ class CommandResult:
     reasons: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "requested", _frozen_array(self.requested))
-        object.__setattr__(self, "sent", _frozen_array(self.sent))
+        object.__setattr__(self, "requested", frozen(self.requested))
+        object.__setattr__(self, "sent", frozen(self.sent))

@@ -20,11 +20,15 @@ FINGERTIP_LINK = "fingertip"
 
 
 def to_urdf(joints: np.ndarray) -> np.ndarray:
-    j = np.asarray(joints, dtype=float)
-    return np.array([j[0], math.pi - j[1]])
+    return np.array(urdf_of(np.asarray(joints, dtype=float).tolist()))
 
 
-def to_table(q: np.ndarray) -> np.ndarray:
+def urdf_of(j: list[float]) -> tuple[float, float]:
+    """`to_urdf` in Python floats (the same values), for the motors' set-points."""
+    return j[0], math.pi - j[1]
+
+
+def to_table(q: np.ndarray | list[float]) -> np.ndarray:
     return np.array([q[0], math.pi - q[1]])
 
 
@@ -97,13 +101,13 @@ class ArmBody:
         states = pybullet.getJointStates(self.body, self._read_order, physicsClientId=self.client)
         q = [s[0] for s in states]
         held = dict(zip(self.held_names, q[2:]))
-        return to_table(np.array(q[:2])), held
+        return to_table(q), held
 
     def drive(self, joints: np.ndarray) -> None:
         """Send the active joints' motors to `joints` (table convention); does not step."""
         self.targets = np.array(joints, dtype=float)
-        for index, q in zip(self.active, to_urdf(joints)):
-            self._motor(index, float(q))
+        for index, q in zip(self.active, urdf_of(self.targets.tolist())):
+            self._motor(index, q)
 
     def joint_states(self) -> dict[str, tuple[float, float]]:
         """Every joint's urdf position and velocity by name, for snapshots."""
