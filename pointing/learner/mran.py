@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypedDict
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 from pydantic import Field, model_validator
 
 from pointing.learner.npz import nested, read_npz, write_npz
@@ -346,30 +347,29 @@ class MRAN:
         m = self.n_outputs_
         B = np.empty((m + diff.shape[0] * self._block, m))
         B[:m] = _eye(m)
-        B[m:] = self._gradient_rows(slice(None), diff, r2, phi)
+        self._gradient_rows(slice(None), diff, r2, phi, out=B[m:])
         return B
 
     def _gradient_rows(
-        self, units: int | slice | np.ndarray, diff: np.ndarray, r2: np.ndarray, phi: np.ndarray
+        self, units: int | slice | np.ndarray, diff: np.ndarray, r2: np.ndarray, phi: np.ndarray,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         """Rows of B for the units selected by `units` (int, slice or index array), given their
-        activations."""
-        m = self.n_outputs_
+        activations; written into `out` (n_units * block, n_outputs) when given."""
+        m, d = self.n_outputs_, self.n_inputs_
         sel = slice(units, units + 1) if isinstance(units, (int, np.integer)) else units
         s = self.widths_[sel]
         n = diff.shape[0]
+        rows = np.empty((n * self._block, m)) if out is None else out
+        blocks = rows.reshape(n, self._block, m)  # a view: each unit's block of rows
         # d phi / d mu = phi * 2 (x - mu) / s^2 and d phi / d s = phi * 2 r^2 / s^3, both
-        # times a_k; g = 2 phi / s^2 is their common factor.
+        # times a_k; g = 2 phi / s^2 is their common factor. Each product is written into
+        # its rows, not made and then concatenated.
         ga = self.weights_[sel] * (2.0 * phi / s**2)[:, None]
-        rows = np.concatenate(
-            [
-                phi[:, None, None] * _eye(m),  # d f / d a_k
-                diff[:, :, None] * ga[:, None, :],  # d f / d mu_k
-                ((r2 / s)[:, None] * ga)[:, None, :],  # d f / d s_k
-            ],
-            axis=1,
-        )
-        return rows.reshape(n * self._block, m)
+        np.multiply(phi[:, None, None], _eye(m), out=blocks[:, :m])  # d f / d a_k
+        np.multiply(diff[:, :, None], ga[:, None, :], out=blocks[:, m:m + d])  # d f / d mu_k
+        np.multiply((r2 / s)[:, None], ga, out=blocks[:, m + d])  # d f / d s_k
+        return rows
 
     # --- learning --------------------------------------------------------------------------
 
@@ -383,7 +383,8 @@ class MRAN:
         """
         x = np.asarray(x, dtype=float).reshape(-1)
         y = np.asarray(y, dtype=float).reshape(-1)
-        if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        # Python floats: np.isfinite's test without its per-call cost (a few numbers, every sample).
+        if not all(map(math.isfinite, [*x.tolist(), *y.tolist()])):
             raise ValueError("MRAN.partial_fit: x and y must be finite")
         if not self.fitted_:
             self._start(x.size, y.size)
@@ -436,8 +437,8 @@ class MRAN:
 
     def _gain(self, B: np.ndarray, PB: np.ndarray) -> np.ndarray:
         S = B.T @ PB
-        S.flat[:: S.shape[0] + 1] += self.r
-        return np.linalg.solve(S, PB.T).T  # K = P B S^-1, S symmetric
+        _diagonal(S)[:] += self.r
+        return _solve(S, PB.T).T  # K = P B S^-1, S symmetric
 
     def _ekf(self, B: np.ndarray, e: np.ndarray) -> None:
         PB = self.P_ @ B
@@ -448,7 +449,7 @@ class MRAN:
         P = self.P_ - K @ PB.T
         P = P + P.T
         P *= 0.5  # (P + P^T) / 2 as before, one array fewer
-        P.flat[:: P.shape[0] + 1] += self.q0
+        _diagonal(P)[:] += self.q0
         self.P_ = P
 
     def _ekf_winner(self, act: tuple[np.ndarray, np.ndarray, np.ndarray], e: np.ndarray, k: int) -> None:
@@ -487,10 +488,11 @@ class MRAN:
         contrib = np.abs(self.weights_ * phi[:, None])  # (units, outputs)
         largest = contrib.max(axis=0)
         informative = largest > 0.0
-        if not np.any(informative):
+        if not informative.any():
             return ()
-        ratio = contrib[:, informative] / largest[informative]
-        low = np.all(ratio < self.prune_threshold, axis=1)
+        # Every output informative (the usual case): the same quotients without the selection's copies.
+        ratio = contrib / largest if informative.all() else contrib[:, informative] / largest[informative]
+        low = (ratio < self.prune_threshold).all(axis=1)
         self.prune_counts_ = np.where(low, self.prune_counts_ + 1, 0)
         doomed = np.flatnonzero(self.prune_counts_ >= self.prune_window)
         if doomed.size:
@@ -555,6 +557,24 @@ class MRAN:
     def load(cls, path: str | os.PathLike[str]) -> MRAN:
         """Read a file written by `save`; ConfigError naming the file and field on anything wrong."""
         return cls.from_arrays(read_npz(path), source=str(path))
+
+
+def _diagonal(square: np.ndarray) -> np.ndarray:
+    """The diagonal of a C-contiguous square array as a writable view (numpy's `.flat` with a
+    step does the same, through an iterator, at several times the cost)."""
+    return square.reshape(-1)[:: square.shape[0] + 1]
+
+
+@np.errstate(call=lambda *_: _singular(), invalid="call", over="ignore", divide="ignore", under="ignore")
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`np.linalg.solve(a, b)` for float arrays, b a matrix: the same LAPACK gufunc and the same
+    error state, without the wrapper's checks and conversions (a few us, every EKF step).
+    Raises numpy.linalg.LinAlgError when `a` is singular."""
+    return _umath_linalg.solve(a, b, signature="dd->d")
+
+
+def _singular() -> None:
+    raise np.linalg.LinAlgError("Singular matrix")
 
 
 @functools.lru_cache(maxsize=8)

@@ -73,6 +73,7 @@ class SensorimotorMap:
         self.mran = mran
         self.inputs = input_box if isinstance(input_box, BoxScaler) else BoxScaler(*input_box)
         self.outputs = RangeScaler(joint_limits)
+        self._lower, self._upper = self.outputs.lower.tolist(), self.outputs.upper.tolist()
 
     @property
     def n_units(self) -> int:
@@ -96,14 +97,19 @@ class SensorimotorMap:
             raise ValueError(f"expected {self.outputs.lower.size} joint values, got {q.size}")
         x = self.inputs.transform(np.asarray(hand_px, dtype=float).reshape(-1))
         y = self.outputs.transform(q)
-        if at_limit > 0.0 and self.mran.fitted_:
+        # Most samples have no joint in the band: y stands as it is (tested in Python floats,
+        # the very comparisons of numpy's, without its per-call cost on every sample).
+        if at_limit > 0.0 and self.mran.fitted_ and self._in_band(q.tolist(), at_limit):
             high, low = q >= self.outputs.upper - at_limit, q <= self.outputs.lower + at_limit
-            if high.any() or low.any():  # most samples have no joint in the band: y stands as it is
-                guess = self.mran.predict(x)
-                room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
-                y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
-                             np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
+            guess = self.mran.predict(x)
+            room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
+            y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
+                         np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
         return self.mran.partial_fit(x, y, **options)
+
+    def _in_band(self, q: list[float], at_limit: float) -> bool:
+        """Whether a joint of `q` (rad) lies within `at_limit` of one of its limits."""
+        return any(v >= hi - at_limit or v <= lo + at_limit for v, lo, hi in zip(q, self._lower, self._upper))
 
     def predict(self, target_px: np.ndarray) -> np.ndarray:
         """Joints (rad) for one position (2,) -> (n_joints,) or a batch (n, 2) -> (n, n_joints),

@@ -61,14 +61,16 @@ class World(Protocol):
 
 
 def rehearsal_index(reaching: Sequence[ReachSample], near_px: np.ndarray | None, nearest: int,
-                    rng: np.random.Generator) -> int:
+                    rng: np.random.Generator, hands: np.ndarray | None = None) -> int:
     """Which hand-eye sample to rehearse beside a pointing sample at `near_px`: with
     `nearest` = k > 0, one of the k samples seen nearest to it in the image, else any. The
     EKF disturbs most the units that pointing shares with the edge of reach, so that edge is
-    what needs rehearsing (ours)."""
+    what needs rehearsing (ours). `hands`: the samples' hand_px as an (n, 2) array, if the
+    caller keeps one."""
     if nearest <= 0 or near_px is None:
         return int(rng.integers(len(reaching)))
-    hands = np.array([r.hand_px for r in reaching], dtype=float)
+    if hands is None:
+        hands = np.array([r.hand_px for r in reaching], dtype=float)
     order = np.argsort(np.hypot(*(hands - np.asarray(near_px, dtype=float)).T), kind="stable")
     return int(order[int(rng.integers(min(nearest, len(order))))])
 
@@ -114,6 +116,7 @@ class Experiment:
         self.rng = rng
         self.log = log
         self.limits = robot.arm.limits
+        self._hands: tuple[list[ReachSample], np.ndarray] | None = None  # `_hands_of`'s
         if not state.stages:
             state.stages.append(StageRecord(Stage.A_BABBLING.value, 0))
             state.pending.append(PendingAction.GO_TO_REST)
@@ -321,8 +324,16 @@ class Experiment:
         reaching = self.state.reach_memory
         for i in range(self.params.rehearsal_per_pattern if reaching else 0):
             k = self.params.rehearsal_nearest if (near_px is not None and i == 0) else 0
-            sample = reaching[rehearsal_index(reaching, near_px, k, self.rng)]
+            sample = reaching[rehearsal_index(reaching, near_px, k, self.rng, self._hands_of(reaching) if k else None)]
             self._train(np.array(sample.hand_px), np.array(sample.joints), grow=False)
+
+    def _hands_of(self, reaching: list[ReachSample]) -> np.ndarray:
+        """The reaching memory's hand_px as one array, made again only when the memory grew
+        (samples are only ever appended): thousands of rehearsals read it unchanged."""
+        kept = self._hands
+        if kept is None or kept[0] is not reaching or len(kept[1]) != len(reaching):
+            kept = self._hands = (reaching, np.array([r.hand_px for r in reaching], dtype=float))
+        return kept[1]
 
     def _along_the_pointing_line(self, pattern: PointingPattern) -> list[np.ndarray]:
         if pattern.hand_px is None:
