@@ -28,10 +28,20 @@ STAGE_COLOURS = {
 MOVE_COLOURS = {"mran": "tab:blue", "q": "tab:orange", "random": "tab:red"}
 
 
+def _figure(size: tuple[float, float], right: float = 0.975) -> tuple[plt.Figure, plt.Axes]:
+    """One axes on a figure of `size` (in), its margins fixed: room for the tick labels, the
+    axis labels and the title (and, with `right` < 1, a legend beside the axes). Fixed rather
+    than `tight_layout`, which measures every text of the figure once more before the draw
+    (a quarter of the figures' time)."""
+    fig, ax = plt.subplots(figsize=size)
+    width, height = size
+    fig.subplots_adjust(left=0.7 / width, right=right, bottom=0.58 / height, top=1 - 0.36 / height)
+    return fig, ax
+
+
 def _save(fig: plt.Figure, path: Path) -> Path:
     # Whole or not at all: a stop or a kill mid-drawing leaves no half PNG that `missing`
     # would take for a figure drawn.
-    fig.tight_layout()
     try:
         atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110))
     finally:
@@ -47,7 +57,7 @@ def _reaching_end(ax: plt.Axes, metrics: dict[str, Any]) -> None:
 
 
 def neurons(metrics: dict[str, Any], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure((6, 3.5))
     ax.plot(range(1, len(metrics["mran"]["neurons"]) + 1), metrics["mran"]["neurons"], color="black")
     ax.set(xlabel="training iteration", ylabel="MRAN neurons", title="Neurons (cf. paper Fig. 7)")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # a network has whole neurons
@@ -56,7 +66,7 @@ def neurons(metrics: dict[str, Any], path: Path) -> Path:
 
 
 def error(metrics: dict[str, Any], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure((6, 3.5))
     ax.plot(range(1, len(metrics["mran"]["erms"]) + 1), metrics["mran"]["erms"], color="black")
     ax.set(xlabel="training iteration", ylabel="windowed RMS error (normalised)",
            title="Output error (cf. paper Fig. 8)")
@@ -65,7 +75,7 @@ def error(metrics: dict[str, Any], path: Path) -> Path:
 
 
 def excitation(metrics: dict[str, Any], path: Path, psi: float = 0.1) -> Path:
-    fig, ax = plt.subplots(figsize=(8.5, 3.5))
+    fig, ax = _figure((8.5, 3.5), right=0.83)
     records = metrics["excitation"]
     for stage, colour in STAGE_COLOURS.items():
         points = [(r["stimulus"], r["G"]) for r in records if r["stage"] == stage]
@@ -93,7 +103,7 @@ def _pick_episode(metrics: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def trajectory(metrics: dict[str, Any], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(8.5, 5))
+    fig, ax = _figure((8.5, 5), right=0.8)
     episode = _pick_episode(metrics)
     if episode is None:
         ax.text(0.5, 0.5, "no pointing episode recorded", ha="center", transform=ax.transAxes)
@@ -111,10 +121,12 @@ def trajectory(metrics: dict[str, Any], path: Path) -> Path:
             # A bare arrow, not an annotation: an empty text per move is measured at every draw.
             ax.add_patch(FancyArrowPatch(previous, here, arrowstyle="->", color=MOVE_COLOURS[move["kind"]],
                                          lw=width, mutation_scale=10, shrinkA=0, shrinkB=0))
-        ax.scatter(here[0], here[1], s=10, color=MOVE_COLOURS[move["kind"]])
         if number == len(moves) - 1:
             ax.annotate("pointing", here, textcoords="offset points", xytext=(6, -12), fontsize=8)
         previous = here
+    if moves:  # every move's point in one collection: one per point was most of the figure's time
+        ax.scatter([m["hand_px"][0] for m in moves], [m["hand_px"][1] for m in moves], s=10,
+                   color=[MOVE_COLOURS[m["kind"]] for m in moves])
     if episode.get("target_px"):
         ax.scatter(episode["target_px"][0], episode["target_px"][1], marker="*", s=200, color="magenta",
                    label="object")
@@ -140,7 +152,7 @@ def trajectory(metrics: dict[str, Any], path: Path) -> Path:
 
 
 def attempts(metrics: dict[str, Any], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure((6, 3.5))
     values = metrics["pointing"]["attempts_per_episode"]
     ax.bar(range(1, len(values) + 1), values, color="tab:orange")
     ax.set(xlabel="episode", ylabel="attempts until the demonstrator reacted", title="Attempts per episode")
@@ -148,7 +160,7 @@ def attempts(metrics: dict[str, Any], path: Path) -> Path:
 
 
 def success(metrics: dict[str, Any], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _figure((6, 3.5))
     wins = metrics["pointing"]["episode_success"]
     # Success of the first gesture: the MRAN alone pointed and the demonstrator reacted at once.
     first = [a == 1 for a in metrics["pointing"]["attempts_per_episode"]]
