@@ -109,7 +109,7 @@ class SessionRecorder:
         else:
             body = (f'"kind":"command","requested_deg":{self._requested(item.requested)},'
                     f'"commanded_deg":{_degrees(item.sent)},"limited":{"true" if item.clipped else "false"},'
-                    f'"reasons":[{",".join(_text(r) for r in item.reasons)}]')
+                    f'"reasons":[{",".join([_text(r) for r in item.reasons]) if item.reasons else ""}]')
         stamp = f'"seq":{next(self._seq)},"tick":{int(self.tick())},"backend_time_s":{_number(self.backend_time())}'
         self._log_joints(f"{{{stamp},{body}}}".encode(), time.time_ns(), None)
 
@@ -123,7 +123,7 @@ class SessionRecorder:
     def _held(self, held: dict[str, float]) -> str:
         key = tuple(held.items())
         if self._last_held[0] != key:
-            self._last_held = (key, "{" + ",".join(f"{_text(k)}:{_number(v)}" for k, v in key) + "}")
+            self._last_held = (key, "{" + ",".join([f"{_text(k)}:{_number(v)}" for k, v in key]) + "}")
         return self._last_held[1]
 
     def learner(self, message: dict[str, Any]) -> None:
@@ -210,8 +210,8 @@ def _number(value: float) -> str:
 
 def _degrees(radians: np.ndarray) -> str:
     # `_number` inlined (a few hundred thousand numbers a run): x - x is 0.0 only when x is finite.
-    rounded = [round(math.degrees(v), 4) for v in radians.tolist()]
-    return "[" + ",".join([repr(x) if x - x == 0.0 else "null" for x in rounded]) + "]"
+    return "[" + ",".join([repr(x) if (x := round(math.degrees(v), 4)) - x == 0.0 else "null"
+                           for v in radians.tolist()]) + "]"
 
 
 @functools.lru_cache(maxsize=1024)
