@@ -46,6 +46,9 @@ class Tile:
         return x0 < self.x + self.width and self.x <= x1 and y0 < self.y + self.height and self.y <= y1
 
 
+Pieces = tuple[tuple[Tile, np.ndarray], ...]  # rendered tiles and their pixels (`TiledRenderer.rendered_around`)
+
+
 def tile_grid(view: CameraView, tile_px: tuple[int, int] = TILE_PX) -> tuple[Tile, ...]:
     """The image cut into tiles of `tile_px` (the last column and row narrower where it does not divide)."""
     tw, th = min(tile_px[0], view.width), min(tile_px[1], view.height)
@@ -75,12 +78,29 @@ class TiledRenderer:
 
     def around(self, boxes: Sequence[Box]) -> np.ndarray:
         """The tiles that touch any box rendered, the background elsewhere."""
+        return self.rendered_around(boxes)[0]
+
+    def rendered_around(self, boxes: Sequence[Box]) -> tuple[np.ndarray, Pieces]:
+        """`around(boxes)`, with the tiles it rendered and their pixels (copies): `compose`
+        makes the same image of them again, without rendering and without keeping a frame."""
         if self.background is None:
             raise RuntimeError("no background kept yet: keep_background() before around()")
         wanted = np.zeros(len(self.tiles), bool)
         for box in boxes:
             wanted |= self._touching(box)
-        return self._render([self.tiles[i] for i in np.flatnonzero(wanted)], self.background.copy())
+        tiles = [self.tiles[i] for i in np.flatnonzero(wanted)]
+        image = self._render(tiles, self.background.copy())
+        return image, tuple((tile, image[tile.y:tile.y + tile.height, tile.x:tile.x + tile.width].copy())
+                            for tile in tiles)
+
+    def compose(self, pieces: Pieces) -> np.ndarray:
+        """The image `rendered_around` gave with these pieces: the background, the pieces' pixels on it."""
+        if self.background is None:
+            raise RuntimeError("no background kept yet: keep_background() before compose()")
+        image = self.background.copy()
+        for tile, pixels in pieces:
+            image[tile.y:tile.y + tile.height, tile.x:tile.x + tile.width] = pixels
+        return image
 
     def windows(self, boxes: Sequence[Box]) -> tuple[Window, ...]:
         """For each box, the span of the tiles that touch it: where `around(boxes)` rendered it."""

@@ -22,7 +22,7 @@ from hal.spec import ArmSpec, JointLimits
 from sim_backend import scene_colours
 from sim_backend.arm_body import ArmBody
 from sim_backend.options import Options
-from sim_backend.render import Box, TiledRenderer, Window
+from sim_backend.render import Box, Pieces, TiledRenderer, Window
 from sim_backend.targets import out_of_reach_points, reachable_points
 from sim_backend.view import CameraView
 
@@ -112,8 +112,8 @@ class SimWorld:
         self._steps = 0
         self._object_present = False
         self.faults = TickFaults(options.fail_camera_at_tick, options.fail_arm_at_tick)
-        # The last image rendered, whether it was whole, and the scene it showed (`_scene`).
-        self._last: tuple[tuple[float, ...], bool, np.ndarray, tuple[Window, ...]] | None = None
+        # The last image rendered (the tiles it rendered), whether it was whole, and the scene it showed (`_scene`).
+        self._last: tuple[tuple[float, ...], bool, Pieces, tuple[Window, ...]] | None = None
         try:
             self._build()
         except Exception:
@@ -296,15 +296,17 @@ class SimWorld:
         # The renderer is deterministic: a scene that did not change since the last render
         # (the attempt's look before a move repeats the look after the last one) gives the
         # same pixels, so they are not rendered again. A whole image serves either request.
+        # Kept as its rendered tiles, not as a frame: the image rendered is the caller's, and a
+        # repeat is composed afresh (one frame-sized copy a look instead of two).
         scene = self._scene()
         if self._last is not None and self._last[0] == scene and (self._last[1] or not whole):
-            return self._last[2].copy(), self._last[3]
+            return self.renderer.compose(self._last[2]), self._last[3]
         balls = self._ball_boxes()
-        image = self.renderer.around(balls + (self._arm_boxes() if whole else []))
+        image, pieces = self.renderer.rendered_around(balls + (self._arm_boxes() if whole else []))
         # Only the balls are coloured: every other pixel, rendered or background, is grey.
         coloured = self.renderer.windows(balls)
-        self._last = (scene, whole, image, coloured)
-        return image.copy(), coloured
+        self._last = (scene, whole, pieces, coloured)
+        return image, coloured
 
     def _scene(self) -> tuple[float, ...]:
         """What the image depends on: every joint's position (the arm's base is fixed) and
