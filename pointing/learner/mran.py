@@ -437,7 +437,7 @@ class MRAN:
 
     def _gain(self, B: np.ndarray, PB: np.ndarray) -> np.ndarray:
         S = B.T @ PB
-        _diagonal(S)[:] += self.r
+        _add_to_diagonal(S, self.r)
         return _solve(S, PB.T).T  # K = P B S^-1, S symmetric
 
     def _ekf(self, B: np.ndarray, e: np.ndarray) -> None:
@@ -449,7 +449,7 @@ class MRAN:
         P = self.P_ - K @ PB.T
         P = P + P.T
         P *= 0.5  # (P + P^T) / 2 as before, one array fewer
-        _diagonal(P)[:] += self.q0
+        _add_to_diagonal(P, self.q0)
         self.P_ = P
 
     def _ekf_winner(self, act: tuple[np.ndarray, np.ndarray, np.ndarray], e: np.ndarray, k: int) -> None:
@@ -559,10 +559,13 @@ class MRAN:
         return cls.from_arrays(read_npz(path), source=str(path))
 
 
-def _diagonal(square: np.ndarray) -> np.ndarray:
-    """The diagonal of a C-contiguous square array as a writable view (numpy's `.flat` with a
-    step does the same, through an iterator, at several times the cost)."""
-    return square.reshape(-1)[:: square.shape[0] + 1]
+def _add_to_diagonal(square: np.ndarray, value: float) -> None:
+    """`square`'s diagonal += `value`, in place: through a strided view of a C-contiguous array
+    (`.flat` with a step does the same additions through an iterator, at several times the cost)."""
+    if square.flags.c_contiguous:
+        square.reshape(-1)[:: square.shape[0] + 1] += value
+    else:
+        square.flat[:: square.shape[0] + 1] += value
 
 
 @np.errstate(call=lambda *_: _singular(), invalid="call", over="ignore", divide="ignore", under="ignore")
