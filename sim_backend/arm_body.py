@@ -24,7 +24,7 @@ def to_urdf(joints: np.ndarray) -> np.ndarray:
 
 
 def urdf_of(j: list[float]) -> tuple[float, float]:
-    """`to_urdf` in Python floats (the same values), for the motors' set-points."""
+    """`to_urdf` in Python floats (the same values; rad), for the motors' set-points. Raises nothing."""
     return j[0], math.pi - j[1]
 
 

@@ -82,7 +82,8 @@ class TiledRenderer:
 
     def rendered_around(self, boxes: Sequence[Box]) -> tuple[np.ndarray, Pieces]:
         """`around(boxes)`, with the tiles it rendered and their pixels (copies): `compose`
-        makes the same image of them again, without rendering and without keeping a frame."""
+        makes the same image of them again, without rendering and without keeping a frame.
+        Raises RuntimeError before `keep_background`."""
         if self.background is None:
             raise RuntimeError("no background kept yet: keep_background() before around()")
         wanted = np.zeros(len(self.tiles), bool)
@@ -94,7 +95,8 @@ class TiledRenderer:
                             for tile in tiles)
 
     def compose(self, pieces: Pieces) -> np.ndarray:
-        """The image `rendered_around` gave with these pieces: the background, the pieces' pixels on it."""
+        """The image `rendered_around` gave with these pieces: the background, the pieces' pixels
+        on it. Raises RuntimeError before `keep_background`."""
         if self.background is None:
             raise RuntimeError("no background kept yet: keep_background() before compose()")
         image = self.background.copy()
