@@ -52,7 +52,6 @@ from dataclasses import dataclass
 from typing import Annotated, Any, Literal, TypedDict
 
 import numpy as np
-from numpy.linalg import _umath_linalg
 from pydantic import Field, model_validator
 
 from pointing.learner.npz import nested, read_npz, write_npz
@@ -438,7 +437,7 @@ class MRAN:
     def _gain(self, B: np.ndarray, PB: np.ndarray) -> np.ndarray:
         S = B.T @ PB
         _add_to_diagonal(S, self.r)
-        return _solve(S, PB.T).T  # K = P B S^-1, S symmetric
+        return np.linalg.solve(S, PB.T).T  # K = P B S^-1, S symmetric
 
     def _ekf(self, B: np.ndarray, e: np.ndarray) -> None:
         PB = self.P_ @ B
@@ -568,16 +567,6 @@ def _add_to_diagonal(square: np.ndarray, value: float) -> None:
         square.flat[:: square.shape[0] + 1] += value
 
 
-@np.errstate(call=lambda *_: _singular(), invalid="call", over="ignore", divide="ignore", under="ignore")
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """`np.linalg.solve(a, b)` for float arrays, b a matrix: the same LAPACK gufunc and the same
-    error state, without the wrapper's checks and conversions (a few us, every EKF step).
-    Raises numpy.linalg.LinAlgError when `a` is singular."""
-    return _umath_linalg.solve(a, b, signature="dd->d")
-
-
-def _singular() -> None:
-    raise np.linalg.LinAlgError("Singular matrix")
 
 
 @functools.lru_cache(maxsize=8)

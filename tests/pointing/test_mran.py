@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from hal.config_schema import ConfigError
-from pointing.learner import mran as mran_module
 from pointing.learner.mran import MRAN, NotFittedError, read_npz
 from pointing.learner.scaling import BoxScaler, RangeScaler
 
@@ -93,15 +92,6 @@ def test_ekf_steps_on_the_bias_alone_match_hand_computation() -> None:
     model.partial_fit([0.0, 0.0], [1.0, 1.0])
     np.testing.assert_allclose(model.bias_, bias + p1 / (r + p1) * (np.array([1.0, 1.0]) - bias))
     np.testing.assert_allclose(model.P_, (p1 - p1 * p1 / (r + p1) + q0) * np.eye(2))
-
-
-def test_the_gain_solves_as_numpy_linalg_solve_bit_for_bit_and_refuses_a_singular_system() -> None:
-    rng = np.random.default_rng(3)
-    a = rng.normal(size=(2, 2))
-    S, rhs = a @ a.T + 0.1 * np.eye(2), rng.normal(size=(2, 40))
-    assert np.array_equal(mran_module._solve(S, rhs), np.linalg.solve(S, rhs))
-    with pytest.raises(np.linalg.LinAlgError):
-        mran_module._solve(np.zeros((2, 2)), rhs)
 
 
 # --- growth --------------------------------------------------------------------------------------
