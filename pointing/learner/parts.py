@@ -21,6 +21,7 @@ class LearnerParams:
     replay_passes: int
     reach_replay_passes: int
     reach_refine_passes: int
+    reach_replay_growth: Literal["first_pass", "new_samples"]  # which samples the first replay pass may grow on
     checkpoint_every: int
     cover_threshold_px: float
     partly_hidden: Literal["whole", "visible"]  # "whole": a partly hidden object is measured where it was seen whole
@@ -33,6 +34,7 @@ class LearnerParams:
     babbling_novelty: str  # "error": ||e|| > e1 is novel; "grew": only growth is
     rehearsal_nearest: int
     at_limit: float  # rad: a joint this near a limit is a censored target
+    keep_pattern: Literal["captured", "reacted"] = "captured"  # when a pointing pattern is stored
     capture_retries: int = 3
     trajectories_kept: int = 30
 

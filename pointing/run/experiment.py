@@ -280,8 +280,7 @@ class Experiment:
                 state.pending.append(PendingAction.GO_TO_REST)
                 self.log("capture", {"covered": False, "how": "object_hidden", "try": state.capture_tries})
                 return
-            self._end_episode(success=False)
-            self._transition(Event.CAPTURED)
+            self._close_interaction(captured=False)
             return
         goal = self.learner.sensorimotor.predict(before.object_px)
         self.arm.move_to(goal)
@@ -292,11 +291,18 @@ class Experiment:
         self.log("capture", {"covered": cover.covered, "how": cover.how, "try": state.capture_tries})
         if not cover.covered and state.capture_tries < self.params.capture_retries:
             return
-        if cover.covered:
+        self._close_interaction(captured=cover.covered)
+
+    def _close_interaction(self, captured: bool) -> None:
+        """The episode ends with its capture or the last failed try. The pattern (the object
+        where first seen, the pose the demonstrator reacted to) goes into the temporal memory
+        on a capture, or with `keep_pattern = "reacted"` on the reaction alone (ours)."""
+        state = self.state
+        if captured or self.params.keep_pattern == "reacted":
             assert state.target_px is not None and state.reacted_joints is not None
             state.memory.append(PointingPattern.of(state.target_px, state.reacted_joints, state.reacted_hand_px))
             self._train_on_memory()
-        self._end_episode(success=cover.covered)
+        self._end_episode(success=captured)
         self._transition(Event.CAPTURED)
 
     # --- the Network Training Module (3.2.6) -------------------------------------------------
@@ -333,14 +339,18 @@ class Experiment:
     def _consolidate_reaching(self) -> None:
         """At the saturation of a reaching stage, the hand-eye samples seen so far are
         replayed (ours: the paper trains its MRAN for ~600 iterations on reaching), then
-        refined. The first pass may grow units where the map is still poor; later passes and
-        the refining ones only take EKF steps, so the network's size follows what was seen,
-        not how often it was replayed (departures 2 and 8)."""
+        refined. The first pass may grow units where the map is still poor (with
+        `reach_replay_growth = "new_samples"` only on the samples no earlier replay had); later
+        passes and the refining ones only take EKF steps, so the network's size follows what
+        was seen, not how often it was replayed (departures 2 and 8)."""
         samples, growing = self.state.reach_memory, self.params.reach_replay_passes > 0
+        first_new = self.state.reach_replayed if self.params.reach_replay_growth == "new_samples" else 0
         for replay in range(self.params.reach_replay_passes + self.params.reach_refine_passes):
             for index in self.rng.permutation(len(samples)):
                 sample = samples[int(index)]
-                self._train(np.array(sample.hand_px), np.array(sample.joints), grow=growing and replay == 0)
+                self._train(np.array(sample.hand_px), np.array(sample.joints),
+                            grow=growing and replay == 0 and index >= first_new)
+        self.state.reach_replayed = len(samples)
 
     def _train(self, inputs_px: np.ndarray, joints: np.ndarray, remember: bool = False,
                **options: Unpack[FitOptions]) -> FitResult:

@@ -156,6 +156,9 @@ class RunState:
     trajectories: list[Trajectory] = field(default_factory=list)
     memory: list[PointingPattern] = field(default_factory=list)  # pointing patterns
     reach_memory: list[ReachSample] = field(default_factory=list)  # hand-eye samples
+    # how many of them (the first ones) a reaching replay has had; left out of the JSON while
+    # none, as the builds before it wrote the state
+    reach_replayed: Annotated[int, Field(exclude_if=lambda v: v == 0)] = 0
     reaching_end_iteration: int | None = None
     neurons_at_reaching_end: int | None = None
     rest_px: list[float] | None = None  # where the hand appears at rest, seen at the first rest

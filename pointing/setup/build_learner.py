@@ -38,6 +38,7 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         replay_passes=ln.replay_passes,
         reach_replay_passes=ln.reach_replay_passes,
         reach_refine_passes=ln.reach_refine_passes,
+        reach_replay_growth=ln.reach_replay_growth,
         rehearsal_per_pattern=ln.rehearsal_per_pattern,
         line_samples=ln.line_samples,
         line_span=ln.line_span,
@@ -50,6 +51,7 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         rest_radius_px=config.rest.radius_px,
         rehearsal_nearest=ln.rehearsal_nearest,
         at_limit=si.at_limit,
+        keep_pattern=ln.keep_pattern,
     )
 
 

@@ -239,6 +239,9 @@ class LearnerConfig(Strict):
     reach_refine_passes: int = Field(
         0, ge=0, le=100, description="then this many more, EKF steps only; with e3's clock on growth tests they refine the map without growing it (ours; 4 with e3_clock = 'growth' is docs/ARCHITECTURE.md's measured reading 8, not the default: docs/readings-8-9.toml)"
     )
+    reach_replay_growth: Literal["first_pass", "new_samples"] = Field(
+        "first_pass", description="the first pass of that replay may grow units on every hand-eye sample ('first_pass') or only on those no earlier replay has had ('new_samples': a sample is put to the growth tests when fresh and at its first replay, never again) (ours)"
+    )
     line_samples: int = Field(
         4, ge=0, le=50, description="each pointing pattern is also replayed at this many points on its hand-object line (ours)"
     )
@@ -259,6 +262,9 @@ class LearnerConfig(Strict):
     )
     rehearsal_nearest: int = Field(
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
+    )
+    keep_pattern: Literal["captured", "reacted"] = Field(
+        "captured", description="a pointing pattern goes into the temporal memory when the robot captured the object handed over ('captured') or once the demonstrator reacted to the pose, captured or not ('reacted') (ours)"
     )
     checkpoint_every: int = Field(100, ge=1, description="checkpoint every this many stimuli, and at every stage boundary")
     input_box_px: list[float] = Field(
