@@ -126,7 +126,7 @@ class ColourConfig(Strict):
 class VisionConfig(Strict):
     cover_threshold_px: float = Field(10.0, gt=0.0, le=500.0, description="delta_cover, px (paper)")
     partly_hidden: Literal["whole", "visible"] = Field(
-        "visible", description="an object the hand partly hides is measured at the centroid of what is visible ('visible') or at its centre as seen whole before the move ('whole'; what stays visible is the side away from the hand) (ours; 'whole' is docs/ARCHITECTURE.md's measured reading 9, not the default: docs/readings-8-9.toml)"
+        "whole", description="an object the hand partly hides is measured at its centre as seen whole before the move ('whole'; what stays visible is the side away from the hand) or at the centroid of what is visible ('visible', the old reading) (ours; docs/ARCHITECTURE.md, departure 9)"
     )
     min_area_px: int = Field(20, ge=1, description="smallest region taken for a ball, px (ours)")
     kernel_px: int = Field(3, ge=1, le=31, description="morphological opening kernel, px, odd (ours)")
@@ -176,7 +176,7 @@ class MranConfig(Strict):
     prune_window: int = Field(48, ge=1, description="for this many samples in a row (ours)")
     winner_only: bool = Field(False, description="EMRAN: EKF on the nearest unit only (ours; off)")
     e3_clock: Literal["growth", "every"] = Field(
-        "every", description="n of e3's schedule counts every sample, replays too ('every') or only the samples put to the growth tests ('growth'; a replay, which may not grow, leaves it) (ours; 'growth' is docs/ARCHITECTURE.md's measured reading 8, not the default: docs/readings-8-9.toml)"
+        "every", description="n of e3's schedule counts every learning step, replays too ('every': the paper's 'i being the learning step') or only the samples put to the growth tests ('growth'; a replay, which may not grow, leaves it; measured, not the default: docs/readings-8-9.toml) (ours; docs/ARCHITECTURE.md, departure 8)"
     )
 
     @model_validator(mode="after")
@@ -237,10 +237,10 @@ class LearnerConfig(Strict):
         2, ge=0, le=100, description="passes over the hand-eye samples when a reaching stage saturates; only the first may grow units (ours)"
     )
     reach_refine_passes: int = Field(
-        0, ge=0, le=100, description="then this many more, EKF steps only; with e3's clock on growth tests they refine the map without growing it (ours; 4 with e3_clock = 'growth' is docs/ARCHITECTURE.md's measured reading 8, not the default: docs/readings-8-9.toml)"
+        4, ge=0, le=100, description="then this many more, EKF steps only: they refine the map without growing it (ours; docs/ARCHITECTURE.md, departure 8; 0 is the old reading)"
     )
     reach_replay_growth: Literal["first_pass", "new_samples"] = Field(
-        "first_pass", description="the first pass of that replay may grow units on every hand-eye sample ('first_pass') or only on those no earlier replay has had ('new_samples': a sample is put to the growth tests when fresh and at its first replay, never again) (ours)"
+        "new_samples", description="the first pass of that replay may grow units only on the hand-eye samples no earlier replay has had ('new_samples': a sample is put to the growth tests when fresh and at its first replay, never again) or on every one ('first_pass', the old reading) (ours; docs/ARCHITECTURE.md, departure 8)"
     )
     line_samples: int = Field(
         4, ge=0, le=50, description="each pointing pattern is also replayed at this many points on its hand-object line (ours)"
@@ -264,7 +264,7 @@ class LearnerConfig(Strict):
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
     )
     keep_pattern: Literal["captured", "reacted"] = Field(
-        "captured", description="a pointing pattern goes into the temporal memory when the robot captured the object handed over ('captured') or once the demonstrator reacted to the pose, captured or not ('reacted') (ours)"
+        "reacted", description="a pointing pattern goes into the temporal memory once the demonstrator reacted to the pose, captured or not ('reacted'), or only when the robot captured the object handed over ('captured', the old reading) (ours; docs/ARCHITECTURE.md, departure 10)"
     )
     checkpoint_every: int = Field(100, ge=1, description="checkpoint every this many stimuli, and at every stage boundary")
     input_box_px: list[float] = Field(
