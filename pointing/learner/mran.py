@@ -12,12 +12,11 @@ gives e1, e2 and the e3 schedule; everything else here is our reading (docs/ARCH
   first unit, whose weight is then that sample's target.
 * The first unit has no nearest centre; its width is kappa * e3 (Platt's RAN uses the
   current distance threshold there, and e3 is ours).
-* n, the e3 counter, counts the samples put to the growth tests, grown or not; sample
-  number n (0-based) is tested against e3(n). A sample that may not grow (`grow=False`: a
-  replay, which refines the map and is not news) leaves the counter where it is, so e3
-  keeps the schedule of what was seen, not of how often it was replayed (ours,
-  docs/ARCHITECTURE.md departure 8). `e3_clock="every"` is the old reading: every sample
-  advances it.
+* n, the e3 counter: with `e3_clock="every"` (the run's default, the paper's "i being the
+  learning step") every sample advances it, grown or not, replayed or not; with "growth"
+  (this class's own default) only the samples put to the growth tests do, and a sample that
+  may not grow (`grow=False`) leaves it. Sample number n (0-based) is tested against e3(n).
+  Which samples may grow is the caller's to say (docs/ARCHITECTURE.md, departure 8).
 * The RMS window holds the current sample's error and up to M - 1 before it; while fewer
   than M samples have been seen it averages over those seen.
 * A grown unit's parameters get P0 * I in P, block-diagonally; a growth sample gets no EKF
