@@ -172,8 +172,9 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
                         "(default: a LocalCluster of --jobs workers)")
     p.add_argument("--out", type=Path, metavar="DIR", help="the sweep's folder: DIR/<config>/seed-N and sweep.json")
     p.add_argument("--report", type=Path, metavar="DIR", help="alone: print and redraw DIR/sweep.json")
-    p.add_argument("--markdown", action="store_true",
-                   help="with --report: print the table as Markdown (for a README) instead")
+    p.add_argument("--markdown", nargs="?", const="all", choices=("all", "targets"),
+                   help="with --report: print the table as Markdown (for a README) instead, whole or "
+                        "only the runs and the targets (--markdown targets)")
 
 
 def _add_run_parsers(sub: argparse._SubParsersAction, add_common: Callable[[argparse.ArgumentParser], None]) -> None:

@@ -44,7 +44,7 @@ def main(args: argparse.Namespace) -> int:
         doc = report.read(args.report)
         picture = report.picture(doc, args.report)
         if args.markdown:
-            print(report.markdown(doc), end="")
+            print(report.markdown(doc, targets_only=args.markdown == "targets"), end="")
             return 0
         out.print(report.table(doc))
         out.print(f"sweep: {args.report / report.FILE}   picture: {picture}")

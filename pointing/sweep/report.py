@@ -272,17 +272,23 @@ def table(doc: dict[str, Any]) -> Table:
     return result
 
 
-def markdown(doc: dict[str, Any]) -> str:
+def markdown(doc: dict[str, Any], targets_only: bool = False) -> str:
     """The report's table as a Markdown table (for a README), its title and caption in a line
-    after it; the configs are named by their labels."""
+    after it; the configs are named as the sweep was given them (a path, or "defaults").
+    `targets_only`: the runs' row and the targets' rows, not the measures'."""
     def line(cells: Sequence[str]) -> str:
-        # A label is a file's stem: a backslash, a bar or a line break in it must not end its cell.
+        # A config's path may hold a backslash, a bar or a line break: none may end its cell.
         return "| " + " | ".join(cell.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
                                  for cell in cells) + " |"
 
-    labels = [c["label"] for c in doc["configs"]]
-    lines = [line(["measure", *labels]), line(["---", *["---:"] * len(labels)])]
-    lines += [line(cells) for cells, _ in _rows(doc)]
+    names = [c["config"] for c in doc["configs"]]
+    if len(set(names)) < len(names):  # two configs of one path (edited between sweeps): their labels
+        names = [c["label"] for c in doc["configs"]]
+    rows = _rows(doc)
+    if targets_only:
+        rows = rows[:1] + rows[1 + len(MEASURES):]
+    lines = [line(["measure", *names]), line(["---", *["---:"] * len(names)])]
+    lines += [line(cells) for cells, _ in rows]
     return "\n".join(lines) + f"\n\n{_title(doc)}; {CAPTION}.\n"
 
 

@@ -19,7 +19,7 @@ from hal.config_schema import ConfigError, validate
 from pointing.cli.main import main
 from pointing.sweep import report
 from pointing.sweep.plan import SweptConfig
-from pointing.sweep.targets import MEASURES
+from pointing.sweep.targets import MEASURES, TARGETS
 
 STATUSES = ("made", "resumed", "skipped", "failed")
 # Labels and paths as file names may have them: markup brackets, mathtext dollars, a newline.
@@ -257,18 +257,21 @@ def _cells(line: str) -> list[str]:
 
 
 @settings(max_examples=8, deadline=None)
-@given(documents())
-def test_the_markdown_table_holds_the_reports_rows_cell_for_cell(doc):
-    lines = report.markdown(doc).splitlines()
-    labels = [c["label"].replace("\n", " ") for c in doc["configs"]]
+@given(documents(), st.booleans())
+def test_the_markdown_table_holds_the_reports_rows_cell_for_cell(doc, targets_only):
+    lines = report.markdown(doc, targets_only=targets_only).splitlines()
+    names = [c["config"] for c in doc["configs"]]
+    if len(set(names)) < len(names):
+        names = [c["label"] for c in doc["configs"]]
     table, (blank, footer) = lines[:-2], lines[-2:]
-    assert [c.replace("\n", " ") for c in _cells(table[0])] == ["measure", *labels]
-    assert _cells(table[1]) == ["---", *["---:"] * len(labels)]
+    assert _cells(table[0]) == ["measure", *[name.replace("\n", " ") for name in names]]
+    assert _cells(table[1]) == ["---", *["---:"] * len(names)]
     rows = [_cells(line) for line in table[2:]]
-    assert [row[0] for row in rows[1:len(MEASURES) + 1]] == list(MEASURES)
     aggregates = [doc["aggregate"][c["label"]] for c in doc["configs"]]
     assert rows[0][1:] == [f"{a['finished']} / {a['failed']}" for a in aggregates]
-    assert all(len(row) == len(labels) + 1 for row in rows)
+    measures = [] if targets_only else list(MEASURES)
+    assert [row[0] for row in rows[1:len(measures) + 1]] == measures
+    assert len(rows) == 1 + len(measures) + len(TARGETS) and all(len(row) == len(names) + 1 for row in rows)
     assert blank == "" and footer.startswith("sweep: seeds ") and f"{len(doc['runs'])} runs" in footer
 
 

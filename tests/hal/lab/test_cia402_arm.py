@@ -23,7 +23,7 @@ from hal.registry import RobotSpec
 from hal.safety import SafeArm
 from hal.spec import CameraSpec
 from tests.hal.conftest import SAFETY, SPEC
-from tests.timing import BACKSTOP_S, wait_until
+from tests.timing import BACKSTOP_S, scaled, wait_until
 
 IDS = (1, 2, 3, 4, 5, 6)
 # J2 mounted the other way round, with an offset: both directions of the mapping are used.
@@ -37,11 +37,16 @@ def _start_counts():
     return {n: s.to_counts(q) for n, s, q in zip(IDS, SCALINGS, start)}
 
 
+# The real-time supervision a loaded machine can keep: a second of host or drive silence (a
+# quarter of a second, the default, is a heartbeat thread held back once too often at load 12).
+TOLERANT = {"HEARTBEAT_TIMEOUT": scaled(1.0), "CONSUMER_TIMEOUT_MS": round(scaled(1000))}
+
+
 @pytest.fixture
 def drives():
     channel = f"test-cia402-arm-{next(_channels)}"
     emulator = Cia402Emulator(IDS, channel=channel, initial_positions=_start_counts()).start()
-    arm = Cia402Arm(SPEC, interface="virtual", channel=channel, node_ids=IDS, scalings=SCALINGS)
+    arm = Cia402Arm(SPEC, interface="virtual", channel=channel, node_ids=IDS, scalings=SCALINGS, timeouts=TOLERANT)
     safe = SafeArm(arm, SAFETY)
     yield emulator, arm, safe, channel
     safe.close()
@@ -234,7 +239,8 @@ def test_identity_names_bus_nodes_and_each_drives_identity_object(drives):
     safe.configure()
     assert safe.identity() == before
     emulator[2].serial_number = 0xBEEF  # another drive on node 2
-    other = Cia402Arm(SPEC, interface="virtual", channel=channel, node_ids=IDS, scalings=SCALINGS)
+    other = Cia402Arm(SPEC, interface="virtual", channel=channel, node_ids=IDS, scalings=SCALINGS,
+                      timeouts=TOLERANT)
     changed = other.identity()
     assert {k for k in before if changed[k] != before[k]} == {"arm.node2"}
     assert changed["arm.node2"].endswith("serial=0x0000BEEF")
