@@ -144,10 +144,16 @@ def comparable(m: dict) -> dict:
 # No figures unless asked: drawing them is about a second a run, a third of a quick run, and
 # the runs that test them (test_run_end_to_end, the sweep's) ask for them.
 def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "") -> str:
+    """The shortest run that crosses every stage, for the tests of how a run goes (signals,
+    faults, resumes, recordings, backends), not of what it learns: without departure 8's four
+    refining passes of the reaching replay (EKF steps only, over half of a quick run's MRAN
+    updates), which the default-config runs of the suite and tests/pointing/test_replay_growth.py
+    exercise."""
     return f"""\
 [learner]
 episodes = {episodes}
 max_stimuli_per_stage = 100
+reach_refine_passes = 0
 [evaluation]
 reach_targets = 3
 point_targets = 3

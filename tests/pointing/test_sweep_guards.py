@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from hal.config_schema import ConfigError
-from pointing.cli.main import main
+from pointing.cli.main import _parser, main
 from pointing.run.directory import RunDirectory
 from pointing.setup.config import as_dict, config_hash, load
 from pointing.sweep import command
@@ -115,9 +115,9 @@ def test_the_lock_goes_with_the_sweep(tmp_path):
     again.release()
 
 
-def _flags(**given) -> argparse.Namespace:
-    values = {"seeds": "0-1", "out": Path("out"), "jobs": None, "scheduler": None, "engine": "local", **given}
-    return argparse.Namespace(**values)
+def _flags(jobs: int) -> argparse.Namespace:
+    """`pointing sweep`'s flags as its parser makes them (every flag there, defaults filled)."""
+    return _parser().parse_args(["sweep", "--seeds", "0-1", "--out", "out", "--jobs", str(jobs)])
 
 
 def test_jobs_are_bounded_by_the_cores(monkeypatch):
