@@ -7,7 +7,7 @@ the default config (`pointing.setup.config.load(None)`), in a temporary director
 `pointing run` does it minus the progress bar, the evaluation and the figures. To see how
 the time splits, these methods are wrapped with timers in this process only:
 
-* rendering        sim_backend.world.SimWorld.render (what SimCamera._grab costs)
+* rendering        sim_backend.render.TiledRenderer._render (every tile a frame renders)
 * vision           pointing.perception.vision.Segmenter.detect
 * MRAN fit         pointing.learner.sensorimotor.SensorimotorMap.partial_fit
 * MRAN predict     pointing.learner.sensorimotor.SensorimotorMap.predict
@@ -44,6 +44,7 @@ from rich.console import Console
 from rich.table import Table
 
 import pointing.run.runner
+import sim_backend.render
 import sim_backend.world
 from hal.safety import SafeArm
 from pointing.learner.sensorimotor import SensorimotorMap
@@ -89,7 +90,7 @@ class Profile:
 
 # (category, owner, attribute): wrapped on the class / module, for this process only.
 TARGETS: tuple[tuple[str, Any, str], ...] = (
-    ("rendering", sim_backend.world.SimWorld, "render"),
+    ("rendering", sim_backend.render.TiledRenderer, "_render"),
     ("vision", Segmenter, "detect"),
     ("MRAN fit", SensorimotorMap, "partial_fit"),
     ("MRAN predict", SensorimotorMap, "predict"),
@@ -167,7 +168,7 @@ def report(facts: RunFacts, profile: Profile, episodes_label: str) -> None:
     b = profile.buckets
     total = facts.wall_s
     rows: list[tuple[str, float, int]] = [
-        ("rendering (SimWorld.render)", b["rendering"].seconds, b["rendering"].calls),
+        ("rendering (TiledRenderer._render)", b["rendering"].seconds, b["rendering"].calls),
         ("vision (Segmenter.detect)", b["vision"].seconds, b["vision"].calls),
         ("MRAN partial_fit", b["MRAN fit"].seconds, b["MRAN fit"].calls),
         ("MRAN predict", b["MRAN predict"].seconds, b["MRAN predict"].calls),
