@@ -283,12 +283,9 @@ class SafeArm:
                 sent = frozen(sent_list)
                 step = CommandResult(goal, sent, sent_list != goal_list, tuple(step_reasons))
                 self._send(sent)
-                if self.observer is not None:
-                    self.observer(step)
+                self._observed(step)
                 clock.sleep(period)
-                state = self.arm.read()
-                if self.observer is not None:
-                    self.observer(state)
+                state = self._observed(self.arm.read())
                 self.check_held(state)
                 if (sent_list == goal_list
                         and all(abs(q - g) <= tolerance for q, g in zip(state.positions.tolist(), goal_list))):

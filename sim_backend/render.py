@@ -84,25 +84,27 @@ class TiledRenderer:
         """`around(boxes)`, with the tiles it rendered and their pixels (copies): `compose`
         makes the same image of them again, without rendering and without keeping a frame.
         Raises RuntimeError before `keep_background`."""
-        if self.background is None:
-            raise RuntimeError("no background kept yet: keep_background() before around()")
+        background = self._background("around()")
         wanted = np.zeros(len(self.tiles), bool)
         for box in boxes:
             wanted |= self._touching(box)
         tiles = [self.tiles[i] for i in np.flatnonzero(wanted)]
-        image = self._render(tiles, self.background.copy())
+        image = self._render(tiles, background.copy())
         return image, tuple((tile, image[tile.y:tile.y + tile.height, tile.x:tile.x + tile.width].copy())
                             for tile in tiles)
 
     def compose(self, pieces: Pieces) -> np.ndarray:
         """The image `rendered_around` gave with these pieces: the background, the pieces' pixels
         on it. Raises RuntimeError before `keep_background`."""
-        if self.background is None:
-            raise RuntimeError("no background kept yet: keep_background() before compose()")
-        image = self.background.copy()
+        image = self._background("compose()").copy()
         for tile, pixels in pieces:
             image[tile.y:tile.y + tile.height, tile.x:tile.x + tile.width] = pixels
         return image
+
+    def _background(self, caller: str) -> np.ndarray:
+        if self.background is None:
+            raise RuntimeError(f"no background kept yet: keep_background() before {caller}")
+        return self.background
 
     def windows(self, boxes: Sequence[Box]) -> tuple[Window, ...]:
         """For each box, the span of the tiles that touch it: where `around(boxes)` rendered it."""

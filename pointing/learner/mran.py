@@ -566,8 +566,6 @@ def _add_to_diagonal(square: np.ndarray, value: float) -> None:
         square.flat[:: square.shape[0] + 1] += value
 
 
-
-
 @functools.lru_cache(maxsize=8)
 def _eye(m: int) -> np.ndarray:
     """The m x m identity, read-only, made once: the EKF needs it on every step."""
