@@ -143,21 +143,32 @@ def comparable(m: dict) -> dict:
 # crosses the protocol code), and for tests of what runs runs (sweeps), not of what they learn.
 # No figures unless asked: drawing them is about a second a run, a third of a quick run, and
 # the runs that test them (test_run_end_to_end, the sweep's) ask for them.
-def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "") -> str:
+# Twice the default rate limit and half the control rate: half the physics steps and a quarter
+# of the control cycles of the defaults, which are most of a short run's time (and, on the
+# emulated serial and CAN lines, where every control cycle crosses the protocol code, most of
+# the suite's). The defaults' rate and period are the default-config runs'.
+FAST_ARM = """\
+[safety]
+max_speed_deg_s = 180.0
+control_period_s = 0.02
+"""
+
+
+def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "", learner: str = "",
+              evaluation: str = "reach_targets = 3\npoint_targets = 3\n") -> str:
     """The shortest run that crosses every stage, for the tests of how a run goes (signals,
-    faults, resumes, recordings, backends), not of what it learns: without departure 8's four
-    refining passes of the reaching replay (EKF steps only, over half of a quick run's MRAN
-    updates), which the default-config runs of the suite and tests/pointing/test_replay_growth.py
-    exercise."""
-    return f"""\
+    faults, resumes, recordings, backends), not of what it learns: the arm of `FAST_ARM`, and
+    without departure 8's four refining passes of the reaching replay (EKF steps only, over half
+    of a quick run's MRAN updates), which the default-config runs of the suite and
+    tests/pointing/test_replay_growth.py exercise. `learner`, `evaluation` and `record` hold
+    more keys of those tables."""
+    return f"""{FAST_ARM}\
 [learner]
 episodes = {episodes}
 max_stimuli_per_stage = 100
 reach_refine_passes = 0
-[evaluation]
-reach_targets = 3
-point_targets = 3
-[record]
+{learner}[evaluation]
+{evaluation}[record]
 figures = {str(figures).lower()}
 {record}"""
 

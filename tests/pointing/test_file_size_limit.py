@@ -14,7 +14,6 @@ from tests.pointing.run_helpers import command, comparable, metrics, quick_run
 
 pytestmark = pytest.mark.slow
 
-CONFIG = "[learner]\nepisodes = 2\n[evaluation]\nreach_targets = 4\npoint_targets = 4\n[record]\nfigures = false\n"
 
 
 # Only the limited session needs a process of its own (the limit is the process's); the resume
@@ -32,9 +31,9 @@ def _run(*args: str, limit_bytes: int | None = None) -> subprocess.CompletedProc
 
 def test_a_recording_that_hits_the_limit_is_one_line_and_the_run_resumes_to_the_same_end(tmp_path):
     config = tmp_path / "pointing.toml"
-    config.write_text(quick_run())  # its recording about 700 kB: the limit falls about half-way
+    config.write_text(quick_run())  # its recording about 280 kB: the limit falls about half-way
     run = tmp_path / "run"
-    full = _run("--config", str(config), "--out", str(run), limit_bytes=300_000)
+    full = _run("--config", str(config), "--out", str(run), limit_bytes=140_000)
     assert full.returncode == 2, full.stderr[-2000:]
     lines = full.stderr.strip().splitlines()
     assert lines[-1].startswith(f"pointing: error: {run / 'session.mcap'}: cannot be written (File too large)")
@@ -47,7 +46,7 @@ def test_a_recording_that_hits_the_limit_is_one_line_and_the_run_resumes_to_the_
 
 def test_a_checkpoint_that_hits_the_limit_names_its_file_and_the_run_resumes_from_the_one_before(tmp_path):
     config = tmp_path / "pointing.toml"
-    config.write_text(CONFIG + "enabled = false\n")
+    config.write_text(quick_run(record="enabled = false\n"))
     run = tmp_path / "run"
     full = _run("--config", str(config), "--out", str(run), limit_bytes=30_000)
     assert full.returncode == 2, full.stderr[-2000:]

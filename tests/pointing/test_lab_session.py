@@ -20,7 +20,7 @@ import pexpect
 import pytest
 
 from tests.pointing.person import Eyesight, play
-from tests.pointing.run_helpers import command, metrics, pointing
+from tests.pointing.run_helpers import FAST_ARM, command, metrics, pointing, quick_run
 
 pytestmark = pytest.mark.slow
 
@@ -46,9 +46,9 @@ device = "/dev/v4l/by-id/usb-046d_HD_Pro_Webcam_C920-video-index0"
 """,
 }
 # The lens 1 m above the table, as a tape says (the sim's camera height). Kept short: babbling
-# cut at 100 stimuli (logged as unsaturated), no recording; the person's and the scripted
-# sessions run alike, so they are compared on the same terms.
-EVALUATION = """
+# cut at 100 stimuli (logged as unsaturated), the quick run's arm (`FAST_ARM`), no recording;
+# the person's and the scripted sessions run alike, so they are compared on the same terms.
+EVALUATION = "\n" + FAST_ARM + """\
 [learner]
 max_stimuli_per_stage = 100
 [evaluation]
@@ -161,8 +161,7 @@ def test_evaluate_by_camera_a_finished_sim_run_agrees_with_the_truth(tmp_path):
     """`pointing evaluate DIR --method camera` on the sim: the scripted demonstrator puts the
     object at each spot; the camera's reading of it is compared, in Python, with the truth."""
     config = tmp_path / "short.toml"
-    config.write_text("[learner]\nepisodes = 2\n[evaluation]\nreach_targets = 0\npoint_targets = 0\n"
-                      "[record]\nenabled = false\nfigures = false\n")
+    config.write_text(quick_run(evaluation="", record="enabled = false\n"))
     run_dir = tmp_path / "run"
     assert command("run", "--config", str(config), "--out", str(run_dir)).returncode == 0
     done = command("evaluate", str(run_dir), "--method", "camera", "--json")
@@ -188,8 +187,8 @@ def test_ctrl_c_at_a_prompt_stops_the_session_at_once_and_it_resumes_to_the_same
     Enter first: the run stops there (exit 130, checkpointed as the tick began) and the
     resumed session, answered alike, ends where the uninterrupted one does."""
     config = tmp_path / "pointing.toml"
-    config.write_text("[learner]\nmax_stimuli_per_stage = 100\n[evaluation]\nmethod = \"truth\"\nreach_targets = 3\n"
-                      "point_targets = 3\n[record]\nenabled = false\nfigures = false\n")
+    config.write_text(FAST_ARM + "[learner]\nmax_stimuli_per_stage = 100\n[evaluation]\nmethod = \"truth\"\n"
+                      "reach_targets = 3\npoint_targets = 3\n[record]\nenabled = false\nfigures = false\n")
     calibration = tmp_path / "cal.toml"
     assert command("calibrate", "--auto", "--out", str(calibration)).returncode == 0
     eyes = Eyesight.of(calibration, lens_height_m=1.0, plane_height_m=0.06, object_height_m=0.015)

@@ -7,7 +7,16 @@ import signal
 
 import pytest
 
-from tests.pointing.run_helpers import command, comparable, metrics, pointing, quick_config, start, wait_for_stage
+from tests.pointing.run_helpers import (
+    command,
+    comparable,
+    metrics,
+    pointing,
+    quick_config,
+    quick_run,
+    start,
+    wait_for_stage,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -95,11 +104,7 @@ def test_an_unusable_out_is_refused_before_anything_starts(tmp_path, kind):
 
 # --- a signal at a tick the run does not checkpoint, sent from inside the loop ---------------
 
-IN_PROCESS = """\
-[learner]
-episodes = 2
-checkpoint_every = 40
-"""
+IN_PROCESS = quick_run(learner="checkpoint_every = 40\n")  # stage (b) is ticks 100-115, (c) 117-133
 
 
 @pytest.fixture(scope="module")
@@ -114,8 +119,8 @@ def straight_in_process(tmp_path_factory):
     return config, Runner(config, RunDirectory(directory / "run")).start().metrics
 
 
-@pytest.mark.parametrize("tick", [195, 213], ids=["stage-b", "stage-c"])
-def test_a_signal_between_checkpoints_resumes_to_the_uninterrupted_result(tmp_path, straight_in_process, tick):
+@pytest.mark.parametrize(("tick", "stage"), [(105, "b_reach_in_range"), (125, "c_attempt")], ids=["stage-b", "stage-c"])
+def test_a_signal_between_checkpoints_resumes_to_the_uninterrupted_result(tmp_path, straight_in_process, tick, stage):
     """Neither tick is a stage boundary nor a multiple of checkpoint_every in this run, so the
     checkpoint at the signal is one the uninterrupted run never takes."""
     from pointing.run.directory import RunDirectory
@@ -125,6 +130,7 @@ def test_a_signal_between_checkpoints_resumes_to_the_uninterrupted_result(tmp_pa
 
     def interrupt(experiment):
         if experiment.state.tick == tick:
+            assert experiment.state.stage == stage  # where the quick run's layout puts the tick
             signal.raise_signal(signal.SIGTERM)
 
     with pytest.raises(Stopped) as stopped:

@@ -10,7 +10,7 @@ import sys
 import pexpect
 import pytest
 
-from tests.pointing.run_helpers import command, metrics, pointing
+from tests.pointing.run_helpers import command, metrics, pointing, quick_run
 
 BACKSTOP_S = 600  # a prompt that never comes fails the test instead of hanging it
 
@@ -91,8 +91,7 @@ def test_sighup_at_a_prompt_of_the_loop_checkpoints_and_says_how_to_resume(tmp_p
 @pytest.mark.slow
 def test_a_resume_of_a_finished_run_draws_the_figures_a_stop_left_undrawn(tmp_path):
     config = tmp_path / "pointing.toml"
-    config.write_text("[learner]\nepisodes = 1\n[evaluation]\nreach_targets = 2\npoint_targets = 2\n"
-                      "[record]\nenabled = false\n")
+    config.write_text(quick_run(1, figures=True, record="enabled = false\n"))
     run = tmp_path / "run"
     assert command("run", "--config", str(config), "--out", str(run)).returncode == 0
     (run / "figures" / "fig9_excitation.png").unlink()  # as a stop in the middle of drawing leaves them
@@ -108,8 +107,7 @@ def test_a_busy_live_port_is_refused_naming_the_flag_and_leaves_a_directory_a_ne
     import socket
 
     config = tmp_path / "pointing.toml"
-    config.write_text("[learner]\nepisodes = 1\n[evaluation]\nreach_targets = 0\npoint_targets = 0\n"
-                      "[record]\nfigures = false\n")
+    config.write_text(quick_run(1, evaluation=""))
     run = tmp_path / "run"
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))

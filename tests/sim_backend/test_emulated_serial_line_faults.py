@@ -111,7 +111,7 @@ def test_a_full_run_with_dropped_replies_finishes_where_the_clean_line_does(
 
 def test_repeated_resumes_of_a_run_on_a_lossy_line_always_finish(tmp_path, clean_line):
     # fault_seed 1 stops the first session in stage (a); the sessions after it draw their own
-    config = quick_config(tmp_path, LINE + "drop_p = 0.0015\nretries = 0\nfault_seed = 1\n")
+    config = quick_config(tmp_path, LINE + "drop_p = 0.003\nretries = 0\nfault_seed = 1\n")
     run = tmp_path / "run"
     start = ("run", "--backend", "serial-emu", "--config", str(config), "--out", str(run))
     done = command(*start)
