@@ -11,18 +11,11 @@ from pathlib import Path
 
 import pytest
 
+from tests.pointing.run_helpers import quick_run
+
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-# A short run: one episode, stage (a) cut at 100 stimuli, a 4 + 4 evaluation, no figures.
-TINY = """\
-[learner]
-episodes = 1
-max_stimuli_per_stage = 100
-[evaluation]
-reach_targets = 4
-point_targets = 4
-[record]
-figures = false
-"""
+# The quick run with one episode and a 4 + 4 evaluation, no figures.
+TINY = quick_run(1, evaluation="reach_targets = 4\npoint_targets = 4\n")
 
 
 def example(name: str, *args: str | Path) -> str:

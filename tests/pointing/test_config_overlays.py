@@ -10,6 +10,7 @@ overlay that dumped the sections without their defaults lost a camera table's `k
 from __future__ import annotations
 
 import hashlib
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from pointing.run.directory import RunDirectory
 from pointing.run.replay import _changed
 from pointing.setup.calibrated import MOVING, ZERO_OFFSETS, apply
 from pointing.setup.config import Config, as_dict, config_hash, derive, load, section_defaults
+from tests.pointing.run_helpers import quick_run
 
 # Each backend section with values away from its defaults, a camera table of either kind.
 SIM = {"camera_height_m": 1.2,
@@ -298,8 +300,7 @@ def test_resume_check_takes_the_options_the_run_started_with(
 
 # --- the reported failure, through the command line -------------------------------------------------------
 
-QUICK = {"learner": {"episodes": 3}, "evaluation": {"reach_targets": 0, "point_targets": 0},
-         "record": {"enabled": False, "figures": False}}
+QUICK = tomllib.loads(quick_run(3, evaluation="reach_targets = 0\npoint_targets = 0\n", record="enabled = false\n"))
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ from pointing.run.experiment import TICK_START_FIELDS, Experiment
 from pointing.run.runner import Runner, TickStart
 from pointing.run.state import PendingAction, PlacementInForce, RunState, StageRecord
 from pointing.setup.config import load
-from tests.pointing.run_helpers import short_config
+from tests.pointing.run_helpers import FAST_ARM, short_config
 
 
 def _learned(experiment: Experiment) -> dict[str, Any]:
@@ -29,7 +29,8 @@ def _learned(experiment: Experiment) -> dict[str, Any]:
         state.pop(name, None)
     learner = experiment.learner
     return {"state": state, "habituation": learner.habituation.state_dict(), "policy": learner.policy.state_dict(),
-            "map": {k: v.tolist() for k, v in learner.sensorimotor.to_arrays().items()}}
+            # bytes, not lists: the same equality, bit for bit, at a fraction of the cost per I/O call
+            "map": {k: (v.dtype.str, v.shape, v.tobytes()) for k, v in learner.sensorimotor.to_arrays().items()}}
 
 
 @pytest.mark.slow
@@ -71,7 +72,9 @@ def test_no_tick_changes_what_it_learned_before_its_last_io(tmp_path, monkeypatc
 
     monkeypatch.setattr(Experiment, "tick", recorded_tick)
     monkeypatch.setattr(pointing.run.runner, "open_robot", watched)
-    config = load(short_config(tmp_path))
+    # the defaults' learning (the refining passes too) on the quick run's arm: how often the
+    # arm's cycle turns does not change what a tick does between its I/O
+    config = load(short_config(tmp_path, FAST_ARM))
     outcome = Runner(config, RunDirectory(tmp_path / "run")).start()
     assert outcome.metrics["finished"] and outcome.metrics["pointing"]["episodes"] == 2
     # (a look is one camera call: read_latest no longer goes through read)
