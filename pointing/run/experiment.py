@@ -320,10 +320,10 @@ class Experiment:
             for index in self.rng.permutation(len(memory)):
                 pattern = memory[int(index)]
                 joints = np.array(pattern.joints)
-                self._train(np.array(pattern.target_px), joints, grow=replay == 0 and index == newest)
+                self._train(np.array(pattern.target_px), joints, accepted=True, grow=replay == 0 and index == newest)
                 self._rehearse(np.array(pattern.target_px))
                 for point in self._along_the_pointing_line(pattern):
-                    self._train(point, joints, grow=False)
+                    self._train(point, joints, accepted=True, grow=False)
                     self._rehearse(point)
 
     def _rehearse(self, near_px: np.ndarray | None = None) -> None:
@@ -363,11 +363,16 @@ class Experiment:
                             grow=growing and replay == 0 and index >= first_new)
         self.state.reach_replayed = len(samples)
 
-    def _train(self, inputs_px: np.ndarray, joints: np.ndarray, remember: bool = False,
+    def _train(self, inputs_px: np.ndarray, joints: np.ndarray, remember: bool = False, accepted: bool = False,
                **options: Unpack[FitOptions]) -> FitResult:
+        """One training sample. `accepted`: its joints are a pose the demonstrator accepted
+        (a pointing pattern), not measured where the hand was seen; with `at_limit_applies =
+        "patterns"` only those are censored at the limits."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
-        fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit, **options)
+        censor = accepted or self.params.at_limit_applies == "all"
+        fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
+                                                    **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
         self.state.erms.append(float(fit.rms_window))

@@ -52,6 +52,7 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         rehearsal_nearest=ln.rehearsal_nearest,
         at_limit=si.at_limit,
         keep_pattern=ln.keep_pattern,
+        at_limit_applies=ln.at_limit_applies,
     )
 
 
