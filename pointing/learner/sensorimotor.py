@@ -80,9 +80,11 @@ class SensorimotorMap:
         return self.mran.n_units_
 
     def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
+                    limits: Sequence[tuple[bool, bool]] | None = None,
                     **options: Unpack[FitOptions]) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow). Raises ValueError (a sample not finite).
+        `limits`: per joint, whether its (lower, upper) limit censors; None = every limit.
 
         With `at_limit` > 0 (rad), a joint within that of one of its limits is a censored
         target: "at the limit or beyond it, by up to `at_limit` again". The demonstrator
@@ -101,6 +103,8 @@ class SensorimotorMap:
         # the very comparisons of numpy's, without its per-call cost on every sample).
         if at_limit > 0.0 and self.mran.fitted_ and self._in_band(q.tolist(), at_limit):
             high, low = q >= self.outputs.upper - at_limit, q <= self.outputs.lower + at_limit
+            if limits is not None:
+                low, high = low & np.array([lo for lo, _ in limits]), high & np.array([hi for _, hi in limits])
             guess = self.mran.predict(x)
             room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
             y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),

@@ -367,12 +367,15 @@ class Experiment:
                **options: Unpack[FitOptions]) -> FitResult:
         """One training sample. `accepted`: its joints are a pose the demonstrator accepted
         (a pointing pattern), not measured where the hand was seen; with `at_limit_applies =
-        "patterns"` only those are censored at the limits."""
+        "patterns"` only those are censored at the limits, with "elbow" every sample at the
+        straight elbow's limit only (J2's upper)."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
-        censor = accepted or self.params.at_limit_applies == "all"
+        applies = self.params.at_limit_applies
+        censor = accepted or applies != "patterns"
+        limits = ((False, False), (False, True)) if applies == "elbow" else None
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
-                                                    **options)
+                                                    limits=limits, **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
         self.state.erms.append(float(fit.rms_window))

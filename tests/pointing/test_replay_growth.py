@@ -80,18 +80,20 @@ def test_a_pattern_is_kept_on_the_capture_or_on_the_reaction(keep: str, captured
     assert grows[:1] == [True] * kept  # the kept pattern, once, may grow a unit
 
 
-@pytest.mark.parametrize("applies", ["all", "patterns"])
-def test_the_limits_censor_every_sample_or_only_the_pointing_patterns(applies: str) -> None:
+@pytest.mark.parametrize("applies", ["all", "patterns", "elbow"])
+def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_the_elbow(applies: str) -> None:
     state = RunState(stage=Stage.E_INTERACTION.value, stages=[StageRecord(Stage.E_INTERACTION.value, 0)],
                      reach_memory=_samples(4), target_px=[300.0, 40.0], reacted_joints=[1.2, 3.1],
                      reacted_hand_px=[310.0, 120.0], episode=3)
     experiment, _ = _experiment(state, at_limit_applies=applies, keep_pattern="reacted", episodes=30,
                                 replay_passes=1, rehearsal_per_pattern=1, line_samples=1)
     bands: list[float] = []
+    limits: list[Any] = []
     fit = experiment.learner.sensorimotor.partial_fit
 
     def recorded(x, y, **options):
         bands.append(options["at_limit"])
+        limits.append(options["limits"])
         return fit(x, y, **options)
 
     experiment.learner.sensorimotor.partial_fit = recorded  # type: ignore[method-assign]
@@ -99,5 +101,6 @@ def test_the_limits_censor_every_sample_or_only_the_pointing_patterns(applies: s
     band = experiment.params.at_limit
     assert band > 0.0
     # The pattern, a hand-eye sample rehearsed, the pattern on its pointing line, another rehearsed.
-    rehearsed = band if applies == "all" else 0.0
+    rehearsed = 0.0 if applies == "patterns" else band
     assert bands == [band, rehearsed, band, rehearsed]
+    assert limits == [((False, False), (False, True)) if applies == "elbow" else None] * 4

@@ -237,6 +237,9 @@ def test_a_joint_at_its_limit_trains_as_at_the_limit_or_a_band_beyond() -> None:
     assert 1.0 < 1.0 + room / 2 < 1.0 + room
     smap.partial_fit(x, at_limit)  # off: the plain target
     assert seen[-1][1] == smap.outputs.transform(at_limit)[1]
+    smap.mran.bias_[:] = [0.0, 0.5]  # a guess past the cap, which would train as the cap
+    smap.partial_fit(x, at_limit, at_limit=band, limits=((True, True), (True, False)))
+    assert seen[-1][1] == smap.outputs.transform(at_limit)[1]  # J2's upper limit left out: the plain target
     inside = np.array([1.2, upper[1] - math.radians(8.0)])
     smap.partial_fit(x, inside, at_limit=band)
     assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 8 deg inside is not at the limit
