@@ -35,7 +35,7 @@ class LearnerParams:
     rehearsal_nearest: int
     at_limit: float  # rad: a joint this near a limit is a censored target
     keep_pattern: Literal["captured", "reacted"] = "captured"  # when a pointing pattern is stored
-    at_limit_applies: Literal["all", "patterns", "elbow"] = "all"  # which samples at_limit censors
+    at_limit_applies: Literal["all", "patterns", "elbow", "hand_eye_elbow"] = "all"  # which samples at_limit censors
     capture_retries: int = 3
     trajectories_kept: int = 30
 

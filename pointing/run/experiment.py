@@ -368,12 +368,14 @@ class Experiment:
         """One training sample. `accepted`: its joints are a pose the demonstrator accepted
         (a pointing pattern), not measured where the hand was seen; with `at_limit_applies =
         "patterns"` only those are censored at the limits, with "elbow" every sample at the
-        straight elbow's limit only (J2's upper)."""
+        straight elbow's limit only (J2's upper), with "hand_eye_elbow" the patterns at every
+        limit and the hand-eye samples at the straight elbow's only."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         applies = self.params.at_limit_applies
         censor = accepted or applies != "patterns"
-        limits = ((False, False), (False, True)) if applies == "elbow" else None
+        elbow_only = applies == "elbow" or (applies == "hand_eye_elbow" and not accepted)
+        limits = ((False, False), (False, True)) if elbow_only else None
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
                                                     limits=limits, **options)
         self.state.iteration += 1

@@ -260,8 +260,8 @@ class LearnerConfig(Strict):
     at_limit_deg: float = Field(
         5.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or up to this far beyond' (censored); 0 = off (ours)"
     )
-    at_limit_applies: Literal["all", "patterns", "elbow"] = Field(
-        "all", description="where at_limit_deg censors: every sample at every limit ('all'), only the pointing patterns, whose elbow the demonstrator accepts short of straight ('patterns': a hand-eye sample's joints are measured, not accepted), or every sample at the straight elbow's limit only, J2's upper ('elbow') (ours; docs/ARCHITECTURE.md, departure 5)"
+    at_limit_applies: Literal["all", "patterns", "elbow", "hand_eye_elbow"] = Field(
+        "all", description="where at_limit_deg censors: every sample at every limit ('all'), only the pointing patterns, whose elbow the demonstrator accepts short of straight ('patterns': a hand-eye sample's joints are measured, not accepted), every sample at the straight elbow's limit only, J2's upper ('elbow'), or the pointing patterns at every limit and the hand-eye samples at the straight elbow's only ('hand_eye_elbow') (ours; docs/ARCHITECTURE.md, departure 5)"
     )
     rehearsal_nearest: int = Field(
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"

@@ -80,7 +80,7 @@ def test_a_pattern_is_kept_on_the_capture_or_on_the_reaction(keep: str, captured
     assert grows[:1] == [True] * kept  # the kept pattern, once, may grow a unit
 
 
-@pytest.mark.parametrize("applies", ["all", "patterns", "elbow"])
+@pytest.mark.parametrize("applies", ["all", "patterns", "elbow", "hand_eye_elbow"])
 def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_the_elbow(applies: str) -> None:
     state = RunState(stage=Stage.E_INTERACTION.value, stages=[StageRecord(Stage.E_INTERACTION.value, 0)],
                      reach_memory=_samples(4), target_px=[300.0, 40.0], reacted_joints=[1.2, 3.1],
@@ -103,4 +103,7 @@ def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_th
     # The pattern, a hand-eye sample rehearsed, the pattern on its pointing line, another rehearsed.
     rehearsed = 0.0 if applies == "patterns" else band
     assert bands == [band, rehearsed, band, rehearsed]
-    assert limits == [((False, False), (False, True)) if applies == "elbow" else None] * 4
+    elbow = ((False, False), (False, True))
+    pattern_limits = elbow if applies == "elbow" else None
+    rehearsed_limits = elbow if applies in ("elbow", "hand_eye_elbow") else None
+    assert limits == [pattern_limits, rehearsed_limits] * 2
