@@ -14,9 +14,13 @@ from pathlib import Path
 from typing import IO, Any
 
 
-def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
+def atomic_write(path: Path, write: Callable[[IO[bytes]], object], *, make_parent: bool = True) -> None:
+    """`write` the file at `path` through a temporary file beside it. Raises OSError naming the
+    file; FileNotFoundError when its directory is missing and `make_parent` is False (a run's
+    files: a directory deleted under a run must not come back holding one of them)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if make_parent:
+        path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -36,12 +40,12 @@ def atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
     _fsync_dir(path.parent)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    atomic_write(path, lambda handle: handle.write(data))
+def atomic_write_bytes(path: Path, data: bytes, *, make_parent: bool = True) -> None:
+    atomic_write(path, lambda handle: handle.write(data), make_parent=make_parent)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path: Path, text: str, *, make_parent: bool = True) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"), make_parent=make_parent)
 
 
 def atomic_write_png(path: Path, image: Any) -> Path:
@@ -55,8 +59,8 @@ def atomic_write_png(path: Path, image: Any) -> Path:
     return Path(path)
 
 
-def atomic_write_json(path: Path, value: Any) -> None:
-    atomic_write_text(path, json.dumps(value, indent=2, sort_keys=True) + "\n")
+def atomic_write_json(path: Path, value: Any, *, make_parent: bool = True) -> None:
+    atomic_write_text(path, json.dumps(value, indent=2, sort_keys=True) + "\n", make_parent=make_parent)
 
 
 def _fsync_dir(directory: Path) -> None:

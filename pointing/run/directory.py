@@ -147,7 +147,7 @@ class RunDirectory:
 
     def write_metrics(self, metrics: dict[str, Any]) -> None:
         self.check_here()
-        atomic_write_json(self.file(self.METRICS), metrics)
+        atomic_write_json(self.file(self.METRICS), metrics, make_parent=False)
 
     def check_here(self) -> None:
         """Refuse to write into a run directory deleted while this process holds it (a write

@@ -508,7 +508,11 @@ class Runner:
         """The checkpoint of this moment; `behind`: written while the loop goes on (`write_behind`),
         else on disk when this returns. Raises OSError (this write, or the one before it failed)."""
         learner = experiment.learner
-        self.writes.wait()  # the one before first: the files on disk follow the order taken
+        try:
+            self.writes.wait()  # the one before first: the files on disk follow the order taken
+        except (OSError, ConfigError):
+            self.directory.check_here()  # it failed because the directory was deleted under it: say that
+            raise
         self.directory.check_here()
         lines = _added(self.lines_before, self._line_counters(robot))
         document = ckpt.CheckpointDocument(
@@ -536,7 +540,7 @@ class Runner:
             if recorder is not None:
                 recorder.flush()  # what this checkpoint accounts for is in the recording first (or more)
             directory.sync_events()  # and the log it accounts for on disk
-            atomic_write_bytes(directory.checkpoint, data)
+            atomic_write_bytes(directory.checkpoint, data, make_parent=False)  # never into a new directory
             notify(**status)
 
         self.writes.submit(write)

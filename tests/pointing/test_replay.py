@@ -36,11 +36,12 @@ def test_a_short_emulated_run_finishes_and_its_replay_is_identical(backend, tmp_
 
 
 def test_a_run_killed_mid_run_and_resumed_leaves_a_readable_recording_of_the_whole_session(tmp_path):
-    config = quick_config(tmp_path, episodes=6)  # still learning when the kill follows the log's stage (c)
+    # killed once the log shows stage (b) begun: stage (b) and six episodes still ahead of it
+    config = quick_config(tmp_path, episodes=6)
     run_dir = tmp_path / "run"
     proc = start("run", "--config", str(config), "--out", str(run_dir), "--seed", "5")
     try:
-        wait_for_stage(run_dir, "c_attempt", proc)
+        wait_for_stage(run_dir, "b_reach_in_range", proc)
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=60)

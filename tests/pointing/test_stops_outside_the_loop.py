@@ -10,7 +10,7 @@ import sys
 import pexpect
 import pytest
 
-from tests.pointing.run_helpers import command, metrics, pointing, quick_run
+from tests.pointing.run_helpers import command, metrics, pointing, quick_config, quick_run
 
 BACKSTOP_S = 600  # a prompt that never comes fails the test instead of hanging it
 
@@ -133,7 +133,11 @@ def test_a_run_whose_directory_is_deleted_under_it_stops_naming_it_and_makes_no_
     run = tmp_path / "run"
     child = _spawn("run", "--config", str(config), "--demonstrator", "person", "--out", str(run))
     child.expect(r"placement 1\] Put the object")  # the run holds its directory, and waits
-    shutil.rmtree(run)
+    # As `rm -rf` does it while the run still writes there (the stage's checkpoint goes on
+    # behind the prompt, the person's view is renewed): a file renamed away mid-scan is no
+    # error, and a file made after it leaves the directory to remove again.
+    while run.exists():
+        shutil.rmtree(run, ignore_errors=True)
     child.sendline("")
     while child.expect([r"then press Enter\.", pexpect.EOF]) == 0:
         child.sendline("")
@@ -141,4 +145,29 @@ def test_a_run_whose_directory_is_deleted_under_it_stops_naming_it_and_makes_no_
     said = child.before.decode(errors="replace")
     assert child.exitstatus == 2, said
     assert f"pointing: error: {run}: was deleted while the run was writing it" in said
+    assert not run.exists()
+
+
+def test_a_checkpoint_whose_directory_is_deleted_as_it_is_written_says_the_directory_was_deleted(tmp_path,
+                                                                                                monkeypatch):
+    """The other order: the directory goes before the checkpoint written behind the loop opens
+    its file. That write's failure is reported at the next checkpoint as the deletion it was."""
+    import shutil
+
+    from pointing.run.write_behind import WriteBehind
+
+    run = tmp_path / "run"
+    submit = WriteBehind.submit
+
+    def deleted_first(self, write):
+        def write_into_a_deleted_directory():
+            shutil.rmtree(run)
+            write()
+        submit(self, write_into_a_deleted_directory)
+
+    monkeypatch.setattr(WriteBehind, "submit", deleted_first)
+    done = command("run", "--config", str(quick_config(tmp_path)), "--out", str(run))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith(
+        f"pointing: error: {run}: was deleted while the run was writing it"), done.stderr
     assert not run.exists()
