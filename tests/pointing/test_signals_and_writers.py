@@ -24,9 +24,10 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
     directory = tmp_path_factory.mktemp("straight")
-    # Eight episodes: the signal is sent once the log shows stage (c), which it shows only at a
-    # checkpoint, and two episodes were over before a signal could reach them.
-    config = quick_config(directory, episodes=8)
+    # Ten episodes: the signal is sent once the log shows stage (c), which it shows only at a
+    # checkpoint, and two episodes were over before a signal could reach them (eight were
+    # about a quarter of a second of a quick run's CPU once its arm went twice as fast).
+    config = quick_config(directory, episodes=10)
     done = command("run", "--config", str(config), "--out", str(directory / "run"))
     assert done.returncode == 0, done.stderr
     return config, metrics(directory / "run")
