@@ -51,7 +51,8 @@ def test_mypy_checks_the_interface_statically(tmp_path, monkeypatch, request):
             return arm  # line 16: a backend is not the learner's arm
         '''))
     monkeypatch.setenv("MYPYPATH", str(REPO))
-    cache = request.config.cache.mkdir("mypy-arm-interface")
+    # pytest's cache where it is on (kept between runs: mypy is several times faster warm), else this test's own
+    cache = request.config.cache.mkdir("mypy-arm-interface") if hasattr(request.config, "cache") else tmp_path / "mypy"
     out, err, status = api.run([str(snippet), "--follow-imports=silent", "--no-error-summary",
                                 "--cache-dir", str(cache), "--show-error-codes"])
     errors = [line for line in out.splitlines() if ": error:" in line]
