@@ -314,9 +314,16 @@ class Experiment:
         temporal memory, `replay_passes` times. Only the new pattern, the first time it is
         seen, may grow a unit; replays refine. Each sample is followed by hand-eye samples
         from the reaching memory: the EKF moves every parameter, so pointing data alone
-        would drag the reaching map with it (ours)."""
-        memory, newest = self.state.memory, len(self.state.memory) - 1
-        for replay in range(self.params.replay_passes):
+        would drag the reaching map with it (ours). With `replay_until = "window"` the passes
+        go on until the map puts every stored pattern within the demonstrator's acceptance
+        window, at most `replay_max_passes` (departure 11)."""
+        memory, newest, params = self.state.memory, len(self.state.memory) - 1, self.params
+        most = params.replay_passes
+        if params.replay_until == "window":
+            most = max(most, params.replay_max_passes)
+        for replay in range(most):
+            if replay >= params.replay_passes and self._memory_within_window():
+                break
             for index in self.rng.permutation(len(memory)):
                 pattern = memory[int(index)]
                 joints = np.array(pattern.joints)
@@ -325,6 +332,18 @@ class Experiment:
                 for point in self._along_the_pointing_line(pattern):
                     self._train(point, joints, accepted=True, grow=False)
                     self._rehearse(point)
+
+    def _memory_within_window(self) -> bool:
+        """Whether the map's joints for every stored pattern's target lie within
+        `replay_window` of the pose the demonstrator accepted there. A pose within `at_limit`
+        of a limit is censored as its training is: an output past it toward the limit is on it."""
+        memory, sm, band = self.state.memory, self.learner.sensorimotor, self.params.at_limit
+        targets = np.array([p.target_px for p in memory], dtype=float)
+        poses = np.array([p.joints for p in memory], dtype=float)
+        off = sm.predict(targets) - poses
+        upper, lower = poses >= sm.outputs.upper - band, poses <= sm.outputs.lower + band
+        off = np.where((upper & (off > 0)) | (lower & (off < 0)), 0.0, off)
+        return bool(np.all(np.abs(off) <= np.array(self.params.replay_window)))
 
     def _rehearse(self, near_px: np.ndarray | None = None) -> None:
         reaching = self.state.reach_memory

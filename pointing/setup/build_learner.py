@@ -53,6 +53,10 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         at_limit=si.at_limit,
         keep_pattern=ln.keep_pattern,
         at_limit_applies=ln.at_limit_applies,
+        replay_until=ln.replay_until,
+        replay_max_passes=ln.replay_max_passes,
+        # The demonstrator's window, in joints: J1 as the angle at the eye, the elbow one step.
+        replay_window=(si.angle_tolerance,) + (si.joint_step,) * (len(si.joint_limits) - 1),
     )
 
 

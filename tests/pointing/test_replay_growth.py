@@ -107,3 +107,20 @@ def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_th
     pattern_limits = elbow if applies == "elbow" else None
     rehearsed_limits = elbow if applies in ("elbow", "hand_eye_elbow") else None
     assert limits == [pattern_limits, rehearsed_limits] * 2
+
+
+@pytest.mark.parametrize(("until", "window", "passes"), [
+    ("passes", (0.0, 0.0), 2),  # the fixed count, whatever the map does
+    ("window", (10.0, 10.0), 2),  # within the window after the fixed count: no more
+    ("window", (-1.0, -1.0), 5),  # a window no map meets: up to the bound
+])
+def test_the_pointing_memory_is_replayed_until_within_the_window_or_the_bound(
+        until: str, window: tuple[float, float], passes: int) -> None:
+    state = RunState(stage=Stage.E_INTERACTION.value, stages=[StageRecord(Stage.E_INTERACTION.value, 0)],
+                     reach_memory=_samples(4), target_px=[300.0, 40.0], reacted_joints=[1.2, 2.6],
+                     reacted_hand_px=[310.0, 120.0], episode=3)
+    experiment, grows = _experiment(state, keep_pattern="reacted", episodes=30, replay_passes=2,
+                                    replay_until=until, replay_max_passes=5, replay_window=window,
+                                    rehearsal_per_pattern=0, line_samples=0)
+    experiment._close_interaction(captured=True)
+    assert grows == [True] + [False] * (passes - 1)  # one sample a pass, the first may grow
