@@ -316,7 +316,7 @@ class Experiment:
         from the reaching memory: the EKF moves every parameter, so pointing data alone
         would drag the reaching map with it (ours). With `replay_until = "window"` the passes
         go on until the map puts every stored pattern within the demonstrator's acceptance
-        window, at most `replay_max_passes` (departure 11)."""
+        window, at most `replay_max_passes` (measured, not the default: docs/learning-results.md)."""
         memory, newest, params = self.state.memory, len(self.state.memory) - 1, self.params
         most = params.replay_passes
         if params.replay_until == "window":
