@@ -37,8 +37,9 @@ class LearnerParams:
     keep_pattern: Literal["captured", "reacted"] = "captured"  # when a pointing pattern is stored
     at_limit_applies: Literal["all", "patterns", "elbow", "hand_eye_elbow"] = "all"  # which samples at_limit censors
     # "window": replay the pointing memory until each stored pose is within replay_window of
-    # the map's output for its target (rad, per joint), at most replay_max_passes passes
-    replay_until: Literal["passes", "window"] = "passes"
+    # the map's output for its target (rad, per joint), at most replay_max_passes passes;
+    # "window_grow": the patterns outside it may grow a unit in those passes
+    replay_until: Literal["passes", "window", "window_grow"] = "passes"
     replay_max_passes: int = 6
     replay_window: tuple[float, ...] = ()
     capture_retries: int = 3

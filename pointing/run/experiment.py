@@ -316,25 +316,32 @@ class Experiment:
         from the reaching memory: the EKF moves every parameter, so pointing data alone
         would drag the reaching map with it (ours). With `replay_until = "window"` the passes
         go on until the map puts every stored pattern within the demonstrator's acceptance
-        window, at most `replay_max_passes` (measured, not the default: docs/learning-results.md)."""
+        window, at most `replay_max_passes`; with "window_grow" a pattern still outside it may
+        grow a unit in those passes, if the MRAN's growth tests pass (both measured, not the
+        default: docs/learning-results.md)."""
         memory, newest, params = self.state.memory, len(self.state.memory) - 1, self.params
         most = params.replay_passes
-        if params.replay_until == "window":
+        if params.replay_until != "passes":
             most = max(most, params.replay_max_passes)
+        outside = np.zeros(len(memory), dtype=bool)
         for replay in range(most):
-            if replay >= params.replay_passes and self._memory_within_window():
-                break
+            if replay >= params.replay_passes:
+                outside = self._outside_window()
+                if not outside.any():
+                    break
+            may_grow = outside & (params.replay_until == "window_grow")
             for index in self.rng.permutation(len(memory)):
                 pattern = memory[int(index)]
                 joints = np.array(pattern.joints)
-                self._train(np.array(pattern.target_px), joints, accepted=True, grow=replay == 0 and index == newest)
+                grow = bool((replay == 0 and index == newest) or may_grow[index])
+                self._train(np.array(pattern.target_px), joints, accepted=True, grow=grow)
                 self._rehearse(np.array(pattern.target_px))
                 for point in self._along_the_pointing_line(pattern):
                     self._train(point, joints, accepted=True, grow=False)
                     self._rehearse(point)
 
-    def _memory_within_window(self) -> bool:
-        """Whether the map's joints for every stored pattern's target lie within
+    def _outside_window(self) -> np.ndarray:
+        """Per stored pattern, whether the map's joints for its target lie outside
         `replay_window` of the pose the demonstrator accepted there. A pose within `at_limit`
         of a limit is censored as its training is: an output past it toward the limit is on it."""
         memory, sm, band = self.state.memory, self.learner.sensorimotor, self.params.at_limit
@@ -343,7 +350,7 @@ class Experiment:
         off = sm.predict(targets) - poses
         upper, lower = poses >= sm.outputs.upper - band, poses <= sm.outputs.lower + band
         off = np.where((upper & (off > 0)) | (lower & (off < 0)), 0.0, off)
-        return bool(np.all(np.abs(off) <= np.array(self.params.replay_window)))
+        return np.any(np.abs(off) > np.array(self.params.replay_window), axis=1)
 
     def _rehearse(self, near_px: np.ndarray | None = None) -> None:
         reaching = self.state.reach_memory

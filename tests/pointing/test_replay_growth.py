@@ -109,13 +109,14 @@ def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_th
     assert limits == [pattern_limits, rehearsed_limits] * 2
 
 
-@pytest.mark.parametrize(("until", "window", "passes"), [
-    ("passes", (0.0, 0.0), 2),  # the fixed count, whatever the map does
-    ("window", (10.0, 10.0), 2),  # within the window after the fixed count: no more
-    ("window", (-1.0, -1.0), 5),  # a window no map meets: up to the bound
+@pytest.mark.parametrize(("until", "window", "grown"), [
+    ("passes", (0.0, 0.0), [True, False]),  # the fixed count, whatever the map does
+    ("window", (10.0, 10.0), [True, False]),  # within the window after the fixed count: no more
+    ("window", (-1.0, -1.0), [True] + [False] * 4),  # a window no map meets: up to the bound
+    ("window_grow", (-1.0, -1.0), [True, False] + [True] * 3),  # outside it, put to the growth tests
 ])
 def test_the_pointing_memory_is_replayed_until_within_the_window_or_the_bound(
-        until: str, window: tuple[float, float], passes: int) -> None:
+        until: str, window: tuple[float, float], grown: list[bool]) -> None:
     state = RunState(stage=Stage.E_INTERACTION.value, stages=[StageRecord(Stage.E_INTERACTION.value, 0)],
                      reach_memory=_samples(4), target_px=[300.0, 40.0], reacted_joints=[1.2, 2.6],
                      reacted_hand_px=[310.0, 120.0], episode=3)
@@ -123,4 +124,4 @@ def test_the_pointing_memory_is_replayed_until_within_the_window_or_the_bound(
                                     replay_until=until, replay_max_passes=5, replay_window=window,
                                     rehearsal_per_pattern=0, line_samples=0)
     experiment._close_interaction(captured=True)
-    assert grows == [True] + [False] * (passes - 1)  # one sample a pass, the first may grow
+    assert grows == grown  # one sample a pass: whether it may grow
