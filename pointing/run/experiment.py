@@ -35,6 +35,10 @@ TICK_START_FIELDS = ("pending", "rest_px", "in_force")
 PLACEMENTS = {PendingAction.PLACE_IN_REACH: Placement.IN_REACH,
               PendingAction.PLACE_OUT_OF_REACH: Placement.OUT_OF_REACH}
 
+# Per joint (J1, J2), whether its (lower, upper) limit censors (`SensorimotorMap.partial_fit`'s
+# `limits`): J2's upper only, the straight elbow the demonstrator accepts short of straight.
+_STRAIGHT_ELBOW_ONLY = ((False, False), (False, True))
+
 # The placement a stage works with, for a run state of a build that did not record it.
 STAGE_PLACEMENT = {Stage.B_REACH: (Placement.IN_REACH, False), Stage.C_ATTEMPT: (Placement.OUT_OF_REACH, False),
                    Stage.D_RANDOM: (Placement.OUT_OF_REACH, False),
@@ -401,7 +405,7 @@ class Experiment:
         applies = self.params.at_limit_applies
         censor = accepted or applies != "patterns"
         elbow_only = applies == "elbow" or (applies == "hand_eye_elbow" and not accepted)
-        limits = ((False, False), (False, True)) if elbow_only else None
+        limits = _STRAIGHT_ELBOW_ONLY if elbow_only else None
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
                                                     limits=limits, **options)
         self.state.iteration += 1

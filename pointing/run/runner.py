@@ -510,10 +510,9 @@ class Runner:
         learner = experiment.learner
         try:
             self.writes.wait()  # the one before first: the files on disk follow the order taken
-        except (OSError, ConfigError):
-            self.directory.check_here()  # it failed because the directory was deleted under it: say that
-            raise
-        self.directory.check_here()
+        finally:
+            # Before what it raised: a write that failed because the directory was deleted says that.
+            self.directory.check_here()
         lines = _added(self.lines_before, self._line_counters(robot))
         document = ckpt.CheckpointDocument(
             config_hash=self.hash,

@@ -137,12 +137,6 @@ def comparable(m: dict) -> dict:
     return {k: v for k, v in m.items() if k != "wall_time_s"}
 
 
-# The quickest run that still crosses every stage: stage (a) cut at 100 stimuli (logged as
-# unsaturated, as a stage that never saturates is), two episodes, a small evaluation. For
-# emulated lines, where a stimulus costs about twenty of the sim's (every control step
-# crosses the protocol code), and for tests of what runs runs (sweeps), not of what they learn.
-# No figures unless asked: drawing them is about a second a run, a third of a quick run, and
-# the runs that test them (test_run_end_to_end, the sweep's) ask for them.
 # Twice the default rate limit and half the control rate: half the physics steps and a quarter
 # of the control cycles of the defaults, which are most of a short run's time (and, on the
 # emulated serial and CAN lines, where every control cycle crosses the protocol code, most of
@@ -154,6 +148,12 @@ control_period_s = 0.02
 """
 
 
+# The quickest run that still crosses every stage: stage (a) cut at 100 stimuli (logged as
+# unsaturated, as a stage that never saturates is), two episodes, a small evaluation. For
+# emulated lines, where a stimulus costs about twenty of the sim's (every control step
+# crosses the protocol code), and for tests of what runs runs (sweeps), not of what they learn.
+# No figures unless asked: drawing them is about a second a run, a third of a quick run, and
+# the runs that test them (test_run_end_to_end, the sweep's) ask for them.
 def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "", learner: str = "",
               evaluation: str = "reach_targets = 3\npoint_targets = 3\n") -> str:
     """The shortest run that crosses every stage, for the tests of how a run goes (signals,

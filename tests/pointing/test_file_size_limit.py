@@ -15,7 +15,6 @@ from tests.pointing.run_helpers import command, comparable, metrics, quick_run
 pytestmark = pytest.mark.slow
 
 
-
 # Only the limited session needs a process of its own (the limit is the process's); the resume
 # and the reference run, without a limit, run in the test's process.
 
