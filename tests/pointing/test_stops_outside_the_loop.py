@@ -74,6 +74,47 @@ def test_sigterm_in_the_evaluation_keeps_the_session_and_says_so(tmp_path):
     assert m["finished"] and m["evaluation"]["status"] == "stopped"
 
 
+class _DroppedByAFinaliser:
+    """Garbage whose finaliser the signal lands in: Python prints the handler's exception there
+    and drops it (what made the test above wait at its prompt, once in fifteen suites)."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+
+    def __del__(self) -> None:
+        signal.raise_signal(self.signum)
+        for _ in range(3):  # the handler runs at a bytecode boundary: here, inside the finaliser
+            pass
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stop_a_finaliser_dropped_is_raised_at_the_next_prompt(monkeypatch, signum):
+    import io
+
+    from hal.lab.keyboard_demonstrator import KeyboardDemonstrator
+    from pointing import signals
+
+    monkeypatch.setattr(signal, "getsignal", lambda s: signal.default_int_handler if s == signal.SIGINT else None)
+    dropped: list[BaseException] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda raised: dropped.append(raised.exc_value))
+    read, write = os.pipe()
+    os.write(write, b"\n")  # an answer waits: without the stop kept, the prompt returns it
+    person = KeyboardDemonstrator(stdin=os.fdopen(read), stdout=io.StringIO())
+    try:
+        with signals.raised():
+            _DroppedByAFinaliser(signum)  # collected at once
+            assert [type(e) for e in dropped] == [signals.Terminated if signum != signal.SIGINT else KeyboardInterrupt]
+            with pytest.raises(KeyboardInterrupt) as stop:
+                person._ask("Put the object down, then press Enter.", "a placement")
+        assert signals.exit_code(stop.value) == 128 + signum
+        person._in.close()
+        with signals.raised():  # the stop was withdrawn when the command it belonged to ended
+            person._in = io.StringIO("\n")
+            assert person._ask("again", "a placement") == ""
+    finally:
+        os.close(write)
+
+
 @pytest.mark.slow
 def test_sighup_at_a_prompt_of_the_loop_checkpoints_and_says_how_to_resume(tmp_path):
     config = tmp_path / "pointing.toml"
