@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from hal.demonstrator import interrupt_person
@@ -55,7 +55,7 @@ def raised() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    handlers: dict[int, object] = dict.fromkeys(RAISED, _raise)
+    handlers: dict[int, Callable[[int, object], None]] = dict.fromkeys(RAISED, _raise)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         handlers[signal.SIGINT] = _interrupt
     previous = {s: signal.signal(s, handler) for s, handler in handlers.items()}
