@@ -163,6 +163,9 @@ def _add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", action="append", type=Path, metavar="FILE",
                    help="a config to sweep; repeat for several; 'defaults' is the built-in defaults "
                         "(default: the defaults only)")
+    p.add_argument("--with", dest="overlay", type=Path, metavar="FILE",
+                   help="a config laid over every --config, key by key: one reading swept on several arms "
+                        "(e.g. docs/limits-hand-eye.toml)")
     p.add_argument("--jobs", type=int, help="runs at the same time, 1 to the number of cores (default: the number "
                                             "of cores); more is refused")
     p.add_argument("--engine", choices=["local", "dask"], default="local",

@@ -52,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
     _check_flags(args)
     seeds = parse_seeds(args.seeds)
     RunDirectory.check_new(args.out, "--out")
-    configs = swept_configs(args.config)
+    configs = swept_configs(args.config, args.overlay)
     args.out.mkdir(parents=True, exist_ok=True)
     # RunDirectory's lock: the same OS lock on the folder, the same one line naming its holder.
     holder = RunDirectory(args.out)
@@ -141,8 +141,9 @@ def _progress() -> Progress:
 
 
 def _check_alone(args: argparse.Namespace) -> None:
-    given = [flag for flag, value in (("--seeds", args.seeds), ("--config", args.config), ("--jobs", args.jobs),
-                                      ("--scheduler", args.scheduler), ("--out", args.out)) if value is not None]
+    given = [flag for flag, value in (("--seeds", args.seeds), ("--config", args.config), ("--with", args.overlay),
+                                      ("--jobs", args.jobs), ("--scheduler", args.scheduler), ("--out", args.out))
+             if value is not None]
     if given or args.engine != "local":
         raise ConfigError("--report", str(args.report), f"stands alone (it redraws DIR/{report.FILE}); "
                                                         f"leave out {', '.join(given) or '--engine'}")

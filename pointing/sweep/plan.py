@@ -9,9 +9,9 @@ from pathlib import Path
 
 import tomli_w
 
-from hal.config_schema import ConfigError
+from hal.config_schema import ConfigError, read_toml
 from hal.files import atomic_write_text
-from pointing.setup.config import Config, as_dict, config_hash, load
+from pointing.setup.config import Config, as_dict, config_hash, derive, load
 from pointing.setup.flags import int_of
 
 DEFAULTS = "defaults"  # `--config defaults`: the built-in defaults, as `pointing run` without --config
@@ -53,17 +53,20 @@ def parse_seeds(text: str) -> list[int]:
 
 @dataclass(frozen=True)
 class SweptConfig:
-    """One config of the sweep: its file (None: the defaults) and the name of its folder."""
+    """One config of the sweep: its file (None: the defaults), the overlay laid over it
+    (`--with`), and the name of its folder."""
 
     path: Path | None
     label: str  # stem plus a short hash: two files both called pointing.toml do not share runs
     config_hash: str
     # The TOML the runs get, resolved from the one reading of the file that the hash is of.
     resolved: str = field(compare=False, repr=False)
+    overlay: Path | None = None
 
     @property
     def shown(self) -> str:
-        return DEFAULTS if self.path is None else str(self.path)
+        base = DEFAULTS if self.path is None else str(self.path)
+        return base if self.overlay is None else f"{base} + {self.overlay}"
 
 
 @dataclass(frozen=True)
@@ -78,24 +81,33 @@ class Task:
     stop_file: str
 
 
-def swept_configs(paths: list[Path] | None) -> list[SweptConfig]:
+def swept_configs(paths: list[Path] | None, overlay: Path | None = None) -> list[SweptConfig]:
     """Each config read and resolved once here, so a bad file is refused before any run starts,
     and what is hashed is what the runs get (`fix`), whatever happens to the file later.
+    `overlay` (`--with`), when given, is laid over each of them key by key (`derive`): one
+    reading of the paper swept on several arms without a file per pair.
 
-    Raises ConfigError naming the file (and its field) that cannot be a config, or the second
-    of two that are the same configuration."""
+    Raises ConfigError naming the file (and its field) that cannot be a config, the overlay
+    when it cannot be laid over one of them, or the second of two that are the same
+    configuration."""
     chosen: list[Path | None] = [None if str(p) == DEFAULTS else p for p in paths] if paths else [None]
+    changes = None if overlay is None else read_toml(overlay)
     configs: list[SweptConfig] = []
     for path in chosen:
         config = load(path)
+        if changes is not None:
+            config = derive(config, changes, f"{overlay} (--with, over {path or DEFAULTS})")
         digest = config_hash(config)
         stem = DEFAULTS if path is None else (path.stem or "config")
+        if overlay is not None:
+            stem = f"{stem}+{overlay.stem or 'with'}"
         twin = next((c for c in configs if c.config_hash == digest), None)
         if twin is not None:
             # The same config twice would only make copies of the same runs.
             raise ConfigError("--config", str(path or DEFAULTS), f"is the same configuration as {twin.shown}; "
                                                                   "give each configuration once")
-        configs.append(SweptConfig(path, f"{stem}-{digest[:8]}", digest, _HEADER + tomli_w.dumps(as_dict(config))))
+        configs.append(SweptConfig(path, f"{stem}-{digest[:8]}", digest, _HEADER + tomli_w.dumps(as_dict(config)),
+                                   overlay))
     return configs
 
 

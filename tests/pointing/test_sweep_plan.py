@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -70,7 +71,34 @@ def test_the_same_config_twice_is_refused(tmp_path):
         swept_configs([config, config])
 
 
+def test_an_overlay_is_laid_over_every_config_key_by_key(tmp_path):
+    arm = tmp_path / "arm.toml"
+    arm.write_text("[pointing]\neye_offset_m = 0.36\n[learner]\nepisodes = 12\n")
+    reading = tmp_path / "reading.toml"
+    reading.write_text('[learner]\nat_limit_applies = "hand_eye_elbow"\n')
+    over_arm, over_defaults = swept_configs([arm, Path("defaults")], reading)
+    for swept, episodes, eye in ((over_arm, 12, 0.36), (over_defaults, 30, load(None).pointing.eye_offset_m)):
+        ran = tomllib.loads(swept.resolved)  # what the runs are started with
+        assert ran["learner"]["at_limit_applies"] == "hand_eye_elbow"
+        assert (ran["learner"]["episodes"], ran["pointing"]["eye_offset_m"]) == (episodes, eye)
+    assert over_arm.label.startswith("arm+reading-") and over_defaults.label.startswith("defaults+reading-")
+    assert (over_arm.shown, over_defaults.shown) == (f"{arm} + {reading}", f"defaults + {reading}")
+    # the overlay's config is another configuration than the arm's alone: runs of its own
+    assert over_arm.config_hash != swept_configs([arm])[0].config_hash
+
+
+def test_an_overlay_that_cannot_be_laid_over_a_config_is_refused_naming_both(tmp_path):
+    reading = tmp_path / "reading.toml"
+    reading.write_text("[learner]\nat_limit_aplies = \"all\"\n")
+    with pytest.raises(ConfigError) as caught:
+        swept_configs([Path("defaults")], reading)
+    said = str(caught.value)
+    assert said.startswith(f"{reading} (--with, over defaults): learner.at_limit_aplies") and "\n" not in said
+
+
 @pytest.mark.parametrize(("argv", "flag"), [
+    (["--seeds", "0-1", "--out", "OUT", "--with", "MISSING.toml"], "MISSING.toml"),
+    (["--report", "OUT", "--with", "MISSING.toml"], "--with"),
     (["--seeds", "3-1", "--out", "OUT"], "--seeds"),
     (["--out", "OUT"], "--seeds"),
     (["--seeds", "0-1"], "--out"),
