@@ -11,6 +11,7 @@ import struct
 import tarfile
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -267,18 +268,23 @@ def _calibration_text() -> str:
         return path.read_text()
 
 
+def _read_as_file(raw: bytes, name: str, read: Callable[[Path], object]) -> None:
+    """`read` of a file `name` holding `raw`: what it reads, or a ConfigError; nothing else."""
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / name
+        path.write_bytes(raw)
+        try:
+            read(path)
+        except ConfigError:
+            pass
+
+
 @FUZZ
 @given(mutated_toml(_default_config_text()), st.booleans())
 def test_config_reader_raises_only_config_errors(raw, recorded):
     from pointing.setup import config
 
-    with tempfile.TemporaryDirectory() as directory:
-        path = Path(directory) / "pointing.toml"
-        path.write_bytes(raw)
-        try:
-            config.load(path, recorded=recorded)
-        except ConfigError:
-            pass
+    _read_as_file(raw, "pointing.toml", lambda path: config.load(path, recorded=recorded))
 
 
 @FUZZ
@@ -286,13 +292,7 @@ def test_config_reader_raises_only_config_errors(raw, recorded):
 def test_calibration_reader_raises_only_config_errors(raw, check_hash):
     from calibration import calfile
 
-    with tempfile.TemporaryDirectory() as directory:
-        path = Path(directory) / "calibration.toml"
-        path.write_bytes(raw)
-        try:
-            calfile.read(path, check_hash=check_hash)
-        except ConfigError:
-            pass
+    _read_as_file(raw, "calibration.toml", lambda path: calfile.read(path, check_hash=check_hash))
 
 
 @pytest.fixture(scope="module")
