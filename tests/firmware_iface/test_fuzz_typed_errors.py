@@ -10,7 +10,6 @@ import os
 import struct
 import tarfile
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 
