@@ -1,5 +1,6 @@
-"""Every command line the README and the docs show uses flags the command has: a newcomer who
-copies one gets the command, not argparse's refusal of a flag renamed or removed since."""
+"""What the README and the docs show works as shown: every command line uses flags its command
+has, and every config they hold or show loads. A newcomer who copies one gets the command or
+the config, not a refusal of a flag or key renamed or removed since."""
 
 from __future__ import annotations
 
@@ -74,3 +75,32 @@ def test_the_check_names_a_flag_its_command_does_not_take() -> None:
             "and the arm is pointing --at nothing.\n")
     assert _wrong(text) == ["1: pointing run has no --sede", "4: pointing sweep has no --wiht",
                             "6: pointing emulate cia402 has no --ids"]
+
+
+CONFIGS = sorted((ROOT / "docs").glob("*.toml"))
+
+
+def _toml_blocks() -> list[tuple[str, str]]:
+    """Each ```toml block of the pages: where it starts (page:line) and its text."""
+    blocks = []
+    for page in PAGES:
+        text = page.read_text(encoding="utf-8")
+        for match in re.finditer(r"```toml\n(.*?)```", text, re.S):
+            line = text.count("\n", 0, match.start()) + 1
+            blocks.append((f"{page.relative_to(ROOT)}:{line}", match.group(1)))
+    return blocks
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=[c.name for c in CONFIGS])
+def test_every_config_in_the_docs_folder_loads(config: Path) -> None:
+    from pointing.setup.config import load
+
+    load(config)  # a ConfigError names the file and the field
+
+
+@pytest.mark.parametrize(("where", "block"), _toml_blocks(), ids=[w for w, _ in _toml_blocks()])
+def test_every_toml_block_a_page_shows_is_a_config(tmp_path: Path, where: str, block: str) -> None:
+    from pointing.setup.config import load
+
+    (tmp_path / "pointing.toml").write_text(block, encoding="utf-8")
+    load(tmp_path / "pointing.toml")
