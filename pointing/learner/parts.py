@@ -42,6 +42,7 @@ class LearnerParams:
     replay_until: Literal["passes", "window", "window_grow"] = "passes"
     replay_max_passes: int = 6
     replay_window: tuple[float, ...] = ()
+    straight_elbow: Literal["stored", "band_end"] = "stored"
     capture_retries: int = 3
     trajectories_kept: int = 30
 

@@ -81,6 +81,7 @@ class SensorimotorMap:
 
     def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
                     limits: Sequence[tuple[bool, bool]] | None = None,
+                    band_end: Sequence[tuple[bool, bool]] | None = None,
                     **options: Unpack[FitOptions]) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow). Raises ValueError (a sample not finite).
@@ -109,6 +110,9 @@ class SensorimotorMap:
             room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
             y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
                          np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
+            if band_end is not None:
+                far_low, far_high = low & np.array([lo for lo, _ in band_end]), high & np.array([hi for _, hi in band_end])
+                y = np.where(far_high, 1.0 + room, np.where(far_low, -room, y))
         return self.mran.partial_fit(x, y, **options)
 
     def _in_band(self, q: list[float], at_limit: float) -> bool:

@@ -406,8 +406,9 @@ class Experiment:
         censor = accepted or applies != "patterns"
         elbow_only = applies == "elbow" or (applies == "hand_eye_elbow" and not accepted)
         limits = _STRAIGHT_ELBOW_ONLY if elbow_only else None
+        band_end = _STRAIGHT_ELBOW_ONLY if (accepted and self.params.straight_elbow == "band_end") else None
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
-                                                    limits=limits, **options)
+                                                    limits=limits, band_end=band_end, **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
         self.state.erms.append(float(fit.rms_window))

@@ -55,6 +55,7 @@ def learner_params(config: Config, eye_px: tuple[float, float] | None) -> Learne
         at_limit_applies=ln.at_limit_applies,
         replay_until=ln.replay_until,
         replay_max_passes=ln.replay_max_passes,
+        straight_elbow=ln.straight_elbow,
         # The demonstrator's window, in joints: J1 as the angle at the eye, the elbow one step.
         replay_window=(si.angle_tolerance,) + (si.joint_step,) * (len(si.joint_limits) - 1),
     )

@@ -236,6 +236,9 @@ class LearnerConfig(Strict):
     replay_until: Literal["passes", "window", "window_grow"] = Field(
         "passes", description="Network Training Module: replay the pointing memory replay_passes times ('passes', the reading before) or, after those, on until the map's output for every stored pattern lies within the demonstrator's acceptance window of its pose (J1 within pointing.angle_tolerance_deg, the other joints within pointing.step_deg) or replay_max_passes passes in all ('window'), a pattern still outside it may then grow a unit if the MRAN's tests pass ('window_grow'; both measured, not the default: docs/learning-results.md) (ours)"
     )
+    straight_elbow: Literal["stored", "band_end"] = Field(
+        "stored", description="PROTOTYPE"
+    )
     replay_max_passes: int = Field(
         6, ge=1, le=1000, description="with replay_until = 'window': at most this many passes over the pointing memory per new pattern (ours)"
     )
