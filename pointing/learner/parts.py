@@ -42,6 +42,8 @@ class LearnerParams:
     replay_until: Literal["passes", "window", "window_grow"] = "passes"
     replay_max_passes: int = 6
     replay_window: tuple[float, ...] = ()
+    # "band_end": a pointing pattern's straight elbow trains to the far end of the censored
+    # band, past the limit; "stored": to the stored value, free up to that end
     straight_elbow: Literal["stored", "band_end"] = "stored"
     capture_retries: int = 3
     trajectories_kept: int = 30

@@ -86,6 +86,9 @@ class SensorimotorMap:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow). Raises ValueError (a sample not finite).
         `limits`: per joint, whether its (lower, upper) limit censors; None = every limit.
+        `band_end`: per joint, whether a censored (lower, upper) limit trains to the band's far
+        end, the limit -/+ `at_limit`, rather than to the stored value or a guess between the
+        two; None = none does.
 
         With `at_limit` > 0 (rad), a joint within that of one of its limits is a censored
         target: "at the limit or beyond it, by up to `at_limit` again". The demonstrator
@@ -111,8 +114,8 @@ class SensorimotorMap:
             y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
                          np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
             if band_end is not None:
-                far_low, far_high = low & np.array([lo for lo, _ in band_end]), high & np.array([hi for _, hi in band_end])
-                y = np.where(far_high, 1.0 + room, np.where(far_low, -room, y))
+                low, high = low & np.array([lo for lo, _ in band_end]), high & np.array([hi for _, hi in band_end])
+                y = np.where(high, 1.0 + room, np.where(low, -room, y))
         return self.mran.partial_fit(x, y, **options)
 
     def _in_band(self, q: list[float], at_limit: float) -> bool:

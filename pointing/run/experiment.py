@@ -36,7 +36,8 @@ PLACEMENTS = {PendingAction.PLACE_IN_REACH: Placement.IN_REACH,
               PendingAction.PLACE_OUT_OF_REACH: Placement.OUT_OF_REACH}
 
 # Per joint (J1, J2), whether its (lower, upper) limit censors (`SensorimotorMap.partial_fit`'s
-# `limits`): J2's upper only, the straight elbow the demonstrator accepts short of straight.
+# `limits`, and its `band_end`): J2's upper only, the straight elbow the demonstrator accepts
+# short of straight.
 _STRAIGHT_ELBOW_ONLY = ((False, False), (False, True))
 
 # The placement a stage works with, for a run state of a build that did not record it.
@@ -399,7 +400,9 @@ class Experiment:
         (a pointing pattern), not measured where the hand was seen; with `at_limit_applies =
         "patterns"` only those are censored at the limits, with "elbow" every sample at the
         straight elbow's limit only (J2's upper), with "hand_eye_elbow" the patterns at every
-        limit and the hand-eye samples at the straight elbow's only."""
+        limit and the hand-eye samples at the straight elbow's only. With `straight_elbow =
+        "band_end"` an accepted pose's straight elbow trains to the band's far end, past the
+        limit, where the safety layer clips it (departure 11)."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         applies = self.params.at_limit_applies

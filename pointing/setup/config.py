@@ -236,11 +236,11 @@ class LearnerConfig(Strict):
     replay_until: Literal["passes", "window", "window_grow"] = Field(
         "passes", description="Network Training Module: replay the pointing memory replay_passes times ('passes', the reading before) or, after those, on until the map's output for every stored pattern lies within the demonstrator's acceptance window of its pose (J1 within pointing.angle_tolerance_deg, the other joints within pointing.step_deg) or replay_max_passes passes in all ('window'), a pattern still outside it may then grow a unit if the MRAN's tests pass ('window_grow'; both measured, not the default: docs/learning-results.md) (ours)"
     )
-    straight_elbow: Literal["stored", "band_end"] = Field(
-        "stored", description="PROTOTYPE"
-    )
     replay_max_passes: int = Field(
         6, ge=1, le=1000, description="with replay_until = 'window': at most this many passes over the pointing memory per new pattern (ours)"
+    )
+    straight_elbow: Literal["band_end", "stored"] = Field(
+        "stored", description="a pointing pattern whose elbow the demonstrator accepted as straight (J2 within at_limit_deg of its upper limit) trains the elbow to the far end of that censored band, the limit plus at_limit_deg, which the safety layer clips to the limit ('band_end'), or to its stored value, free up to that end ('stored', the reading before) (ours; docs/ARCHITECTURE.md, departure 11)"
     )
     reach_replay_passes: int = Field(
         2, ge=0, le=100, description="passes over the hand-eye samples when a reaching stage saturates; only the first may grow units (ours)"

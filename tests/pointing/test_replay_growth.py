@@ -80,20 +80,24 @@ def test_a_pattern_is_kept_on_the_capture_or_on_the_reaction(keep: str, captured
     assert grows[:1] == [True] * kept  # the kept pattern, once, may grow a unit
 
 
-@pytest.mark.parametrize("applies", ["all", "patterns", "elbow", "hand_eye_elbow"])
-def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_the_elbow(applies: str) -> None:
+@pytest.mark.parametrize(("applies", "straight"), [("all", "stored"), ("patterns", "stored"), ("elbow", "stored"),
+                                                   ("hand_eye_elbow", "stored"), ("hand_eye_elbow", "band_end")])
+def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_the_elbow(applies: str,
+                                                                                        straight: str) -> None:
     state = RunState(stage=Stage.E_INTERACTION.value, stages=[StageRecord(Stage.E_INTERACTION.value, 0)],
                      reach_memory=_samples(4), target_px=[300.0, 40.0], reacted_joints=[1.2, 3.1],
                      reacted_hand_px=[310.0, 120.0], episode=3)
     experiment, _ = _experiment(state, at_limit_applies=applies, keep_pattern="reacted", episodes=30,
-                                replay_passes=1, rehearsal_per_pattern=1, line_samples=1)
+                                replay_passes=1, rehearsal_per_pattern=1, line_samples=1, straight_elbow=straight)
     bands: list[float] = []
     limits: list[Any] = []
+    ends: list[Any] = []
     fit = experiment.learner.sensorimotor.partial_fit
 
     def recorded(x, y, **options):
         bands.append(options["at_limit"])
         limits.append(options["limits"])
+        ends.append(options["band_end"])
         return fit(x, y, **options)
 
     experiment.learner.sensorimotor.partial_fit = recorded  # type: ignore[method-assign]
@@ -107,6 +111,8 @@ def test_the_limits_censor_every_sample_or_only_the_pointing_patterns_or_only_th
     pattern_limits = elbow if applies == "elbow" else None
     rehearsed_limits = elbow if applies in ("elbow", "hand_eye_elbow") else None
     assert limits == [pattern_limits, rehearsed_limits] * 2
+    # Only a pose the demonstrator accepted trains its straight elbow to the band's end.
+    assert ends == [elbow if straight == "band_end" else None, None] * 2
 
 
 @pytest.mark.parametrize(("until", "window", "grown"), [

@@ -243,3 +243,27 @@ def test_a_joint_at_its_limit_trains_as_at_the_limit_or_a_band_beyond() -> None:
     inside = np.array([1.2, upper[1] - math.radians(8.0)])
     smap.partial_fit(x, inside, at_limit=band)
     assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 8 deg inside is not at the limit
+
+
+def test_a_censored_limit_may_train_to_the_far_end_of_its_band() -> None:
+    smap = babbled_map(100)
+    seen: list[np.ndarray] = []
+    fit = smap.mran.partial_fit
+    smap.mran.partial_fit = lambda x, y, **kw: (seen.append(np.array(y)), fit(x, y, **kw))[1]  # type: ignore[method-assign]
+    lower, upper = (np.array(side) for side in zip(*LIMITS))
+    band = math.radians(5.0)
+    room = band / (upper - lower)
+    x = hand_px(np.array([1.2, upper[1]]))
+    elbow = ((False, False), (False, True))
+    for bias in (-0.5, 0.5):  # a guess short of the stored elbow, and one past the band's end
+        smap.mran.bias_[:] = [0.0, bias]
+        smap.partial_fit(x, np.array([1.2, upper[1] - math.radians(2.0)]), at_limit=band, band_end=elbow)
+        assert math.isclose(seen[-1][1], 1.0 + room[1], rel_tol=1e-12)
+    low_j1 = np.array([lower[0] + math.radians(1.0), upper[1] - math.radians(2.0)])
+    smap.partial_fit(x, low_j1, at_limit=band, band_end=((True, False), (False, True)))
+    assert math.isclose(seen[-1][0], -room[0], rel_tol=1e-12)  # the lower end, the other way
+    smap.partial_fit(x, low_j1, at_limit=band, limits=elbow, band_end=((True, False), (False, True)))
+    assert seen[-1][0] == smap.outputs.transform(low_j1)[0]  # a limit that does not censor has no band
+    inside = np.array([1.2, upper[1] - math.radians(8.0)])
+    smap.partial_fit(x, inside, at_limit=band, band_end=elbow)
+    assert seen[-1][1] == smap.outputs.transform(inside)[1]  # 8 deg inside is not in the band
