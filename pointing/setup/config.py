@@ -240,7 +240,7 @@ class LearnerConfig(Strict):
         6, ge=1, le=1000, description="with replay_until = 'window': at most this many passes over the pointing memory per new pattern (ours)"
     )
     straight_elbow: Literal["band_end", "stored"] = Field(
-        "stored", description="a pointing pattern whose elbow the demonstrator accepted as straight (J2 within at_limit_deg of its upper limit) trains the elbow to the far end of that censored band, the limit plus at_limit_deg, which the safety layer clips to the limit ('band_end'), or to its stored value, free up to that end ('stored', the reading before) (ours; docs/ARCHITECTURE.md, departure 11)"
+        "stored", description="a pointing pattern whose elbow the demonstrator accepted as straight (J2 within at_limit_deg of its upper limit) trains the elbow to the far end of that censored band, the limit plus at_limit_deg, which the safety layer clips to the limit ('band_end'; measured, not the default: docs/learning-results.md, docs/straight-elbow.toml), or to its stored value, free up to that end ('stored') (ours; docs/ARCHITECTURE.md, departure 5)"
     )
     reach_replay_passes: int = Field(
         2, ge=0, le=100, description="passes over the hand-eye samples when a reaching stage saturates; only the first may grow units (ours)"
