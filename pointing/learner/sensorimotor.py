@@ -81,10 +81,14 @@ class SensorimotorMap:
 
     def partial_fit(self, hand_px: np.ndarray, joints_rad: np.ndarray, at_limit: float = 0.0,
                     limits: Sequence[tuple[bool, bool]] | None = None,
+                    band_end: Sequence[tuple[bool, bool]] | None = None,
                     **options: Unpack[FitOptions]) -> FitResult:
         """One training pattern: where the hand was seen, and the joints that put it there.
         `options` go to `MRAN.partial_fit` (grow). Raises ValueError (a sample not finite).
         `limits`: per joint, whether its (lower, upper) limit censors; None = every limit.
+        `band_end`: per joint, whether a censored (lower, upper) limit trains to the band's far
+        end, the limit -/+ `at_limit`, rather than to the stored value or a guess between the
+        two; None = none does.
 
         With `at_limit` > 0 (rad), a joint within that of one of its limits is a censored
         target: "at the limit or beyond it, by up to `at_limit` again". The demonstrator
@@ -109,6 +113,9 @@ class SensorimotorMap:
             room = at_limit / (self.outputs.upper - self.outputs.lower)  # the band, in output units
             y = np.where(high, np.maximum(y, np.minimum(guess, 1.0 + room)),
                          np.where(low, np.minimum(y, np.maximum(guess, -room)), y))
+            if band_end is not None:
+                low, high = low & np.array([lo for lo, _ in band_end]), high & np.array([hi for _, hi in band_end])
+                y = np.where(high, 1.0 + room, np.where(low, -room, y))
         return self.mran.partial_fit(x, y, **options)
 
     def _in_band(self, q: list[float], at_limit: float) -> bool:

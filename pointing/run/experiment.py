@@ -36,7 +36,8 @@ PLACEMENTS = {PendingAction.PLACE_IN_REACH: Placement.IN_REACH,
               PendingAction.PLACE_OUT_OF_REACH: Placement.OUT_OF_REACH}
 
 # Per joint (J1, J2), whether its (lower, upper) limit censors (`SensorimotorMap.partial_fit`'s
-# `limits`): J2's upper only, the straight elbow the demonstrator accepts short of straight.
+# `limits`, and its `band_end`): J2's upper only, the straight elbow the demonstrator accepts
+# short of straight.
 _STRAIGHT_ELBOW_ONLY = ((False, False), (False, True))
 
 # The placement a stage works with, for a run state of a build that did not record it.
@@ -399,15 +400,18 @@ class Experiment:
         (a pointing pattern), not measured where the hand was seen; with `at_limit_applies =
         "patterns"` only those are censored at the limits, with "elbow" every sample at the
         straight elbow's limit only (J2's upper), with "hand_eye_elbow" the patterns at every
-        limit and the hand-eye samples at the straight elbow's only."""
+        limit and the hand-eye samples at the straight elbow's only. With `straight_elbow =
+        "band_end"` an accepted pose's straight elbow trains to the band's far end, past the
+        limit, where the safety layer clips it (departure 5; measured, not the default)."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         applies = self.params.at_limit_applies
         censor = accepted or applies != "patterns"
         elbow_only = applies == "elbow" or (applies == "hand_eye_elbow" and not accepted)
         limits = _STRAIGHT_ELBOW_ONLY if elbow_only else None
+        band_end = _STRAIGHT_ELBOW_ONLY if (accepted and self.params.straight_elbow == "band_end") else None
         fit = self.learner.sensorimotor.partial_fit(inputs_px, joints, at_limit=self.params.at_limit if censor else 0.0,
-                                                    limits=limits, **options)
+                                                    limits=limits, band_end=band_end, **options)
         self.state.iteration += 1
         self.state.neurons.append(int(fit.n_units))
         self.state.erms.append(float(fit.rms_window))
