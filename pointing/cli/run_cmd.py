@@ -17,7 +17,7 @@ from pointing.run.directory import RunDirectory
 from pointing.run.evaluation import evaluate
 from pointing.run.launch import RunRequest, draw, launch, prepare, workspace_fit
 from pointing.setup.calibrated import load_use
-from pointing.setup.config import config_hash, derive
+from pointing.setup.config import accepted_hashes, derive
 
 console = Console(stderr=True)
 
@@ -40,7 +40,7 @@ def evaluate_run(run_dir: Path, *, seed: int | None = None, reach_targets: int |
     Raises ConfigError for a directory without a readable checkpoint of this config."""
     directory = RunDirectory(run_dir)
     config = directory.load_config()
-    loaded = ckpt.read(directory.checkpoint, config_hash(config))
+    loaded = ckpt.read(directory.checkpoint, accepted_hashes(config))
     try:
         sensorimotor = SensorimotorMap.from_arrays(loaded.map_arrays, str(directory.checkpoint))
     except ValueError as exc:

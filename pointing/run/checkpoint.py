@@ -167,7 +167,10 @@ def refused(exc: ConfigError, build: str | None = None) -> ConfigError:
     return ConfigError(exc.source, exc.key, f"checkpoint refused: {exc.problem}{by}")
 
 
-def read(path: Path, expected_config_hash: str | None = None) -> Checkpoint:
+def read(path: Path, expected_config_hash: str | tuple[str, ...] | None = None) -> Checkpoint:
+    """The checkpoint at `path`, checked to be of a config whose hash is `expected_config_hash`
+    (one of them, given several: `pointing.setup.config.accepted_hashes`). Raises ConfigError
+    naming the file and the field when it cannot be read, is of another version or config."""
     source = str(path)
     if not Path(path).is_file():
         raise ConfigError(source, "", "no checkpoint here (the run never reached its first one, so nothing was "
@@ -184,10 +187,11 @@ def read(path: Path, expected_config_hash: str | None = None) -> Checkpoint:
                                                   f"{build}; this build ({this_build()}) reads version {VERSION}")
     try:
         document = validate_json(DOCUMENT, archive.meta, source, "meta")
-        if expected_config_hash is not None and document.config_hash != expected_config_hash:
+        expected = (expected_config_hash,) if isinstance(expected_config_hash, str) else expected_config_hash
+        if expected is not None and document.config_hash not in expected:
             raise ConfigError(source, "meta.config_hash",
                               f"made with config {document.config_hash[:12]}..., this run's config is "
-                              f"{expected_config_hash[:12]}...; resume with the config the run started with")
+                              f"{expected[0][:12]}...; resume with the config the run started with")
         saved_map = validate(SensorimotorFile, archive.map, source, "map")
     except ConfigError as exc:
         raise refused(exc, build) from None

@@ -32,7 +32,7 @@ from pointing.run.experiment import Experiment
 from pointing.run.state import RunState
 from pointing.run.trace import LearnerTrace
 from pointing.setup.build_learner import build_learner, learner_params, learner_rng
-from pointing.setup.config import Config, arm_spec, as_dict, config_hash, derive
+from pointing.setup.config import Config, accepted_hashes, arm_spec, as_dict, derive
 
 _STAMPS = ("seq", "backend_time_s")  # differ between a session and its replay by nature
 
@@ -73,7 +73,7 @@ def replay(directory: Path, config_file: Path | None = None) -> Report:
     recorded = run.load_config()
     config = recorded if config_file is None else _changed(recorded, config_file)
     session = read_session(directory)
-    loaded = ckpt.read(run.checkpoint, config_hash(recorded))
+    loaded = ckpt.read(run.checkpoint, accepted_hashes(recorded))
     kept = _stitched(session)
     calls = [Call(topic, m) for topic, m in kept if topic in topics.TAPE_TOPICS]
     learned = {m["tick"]: m for topic, m in kept if topic == topics.LEARNER}

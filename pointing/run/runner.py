@@ -56,7 +56,7 @@ from pointing.setup.build_learner import build_learner, learner_params, learner_
 from pointing.setup.build_vision import vision_params
 from pointing.setup.calibrated import CalibrationUse
 from pointing.setup.camera_model import eye_px, workspace_box_px
-from pointing.setup.config import Config, config_hash, evaluation_method, has_person, robot_spec
+from pointing.setup.config import Config, accepted_hashes, config_hash, evaluation_method, has_person, robot_spec
 
 if TYPE_CHECKING:
     from pointing.record.session import SessionRecorder
@@ -217,7 +217,7 @@ class Runner:
             if done is not None and done.get("finished") and not metrics.evaluation_owed(done):
                 self.directory.release()
                 return RunOutcome(self.directory, done, already_finished=True)
-            loaded = ckpt.read(self.directory.checkpoint, self.hash)
+            loaded = ckpt.read(self.directory.checkpoint, accepted_hashes(self.config))
             # Refused before anything is changed: the log must hold what the checkpoint accounts for.
             self.directory.check_events(loaded.document.events_offset)
         except BaseException:

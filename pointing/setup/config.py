@@ -231,7 +231,7 @@ class LearnerConfig(Strict):
         "error", description="stage (a): a sample is novel (S = 0) when its error > e1 ('error', ours) or only when the MRAN grew ('grew', docs/ARCHITECTURE.md)"
     )
     replay_passes: int = Field(
-        2, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern (ours)"
+        3, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern; 2 before departure 11 (ours; docs/ARCHITECTURE.md, departure 11)"
     )
     replay_until: Literal["passes", "window", "window_grow"] = Field(
         "passes", description="Network Training Module: replay the pointing memory replay_passes times ('passes', the reading before) or, after those, on until the map's output for every stored pattern lies within the demonstrator's acceptance window of its pose (J1 within pointing.angle_tolerance_deg, the other joints within pointing.step_deg) or replay_max_passes passes in all ('window'), a pattern still outside it may then grow a unit if the MRAN's tests pass ('window_grow'; both measured, not the default: docs/learning-results.md) (ours)"
@@ -240,7 +240,7 @@ class LearnerConfig(Strict):
         6, ge=1, le=1000, description="with replay_until = 'window': at most this many passes over the pointing memory per new pattern (ours)"
     )
     straight_elbow: Literal["band_end", "stored"] = Field(
-        "stored", description="a pointing pattern whose elbow the demonstrator accepted as straight (J2 within at_limit_deg of its upper limit) trains the elbow to the far end of that censored band, the limit plus at_limit_deg, which the safety layer clips to the limit ('band_end'; measured, not the default: docs/learning-results.md, docs/straight-elbow.toml), or to its stored value, free up to that end ('stored') (ours; docs/ARCHITECTURE.md, departure 5)"
+        "band_end", description="a pointing pattern whose elbow the demonstrator accepted as straight (J2 within at_limit_deg of its upper limit) trains the elbow to the far end of that censored band, the limit plus at_limit_deg, which the safety layer clips to the limit ('band_end'), or to its stored value, free up to that end ('stored', the reading before) (ours; docs/ARCHITECTURE.md, departure 11)"
     )
     reach_replay_passes: int = Field(
         2, ge=0, le=100, description="passes over the hand-eye samples when a reaching stage saturates; only the first may grow units (ours)"
@@ -270,7 +270,7 @@ class LearnerConfig(Strict):
         5.0, ge=0.0, le=10.0, description="a joint this near its limit trains as 'at the limit or up to this far beyond' (censored); 0 = off (ours)"
     )
     at_limit_applies: Literal["all", "patterns", "elbow", "hand_eye_elbow"] = Field(
-        "all", description="where at_limit_deg censors: every sample at every limit ('all'), only the pointing patterns, whose elbow the demonstrator accepts short of straight ('patterns': a hand-eye sample's joints are measured, not accepted), every sample at the straight elbow's limit only, J2's upper ('elbow'), or the pointing patterns at every limit and the hand-eye samples at the straight elbow's only ('hand_eye_elbow') (ours; docs/ARCHITECTURE.md, departure 5)"
+        "hand_eye_elbow", description="where at_limit_deg censors: every sample at every limit ('all', the reading before departure 11), only the pointing patterns, whose elbow the demonstrator accepts short of straight ('patterns': a hand-eye sample's joints are measured, not accepted), every sample at the straight elbow's limit only, J2's upper ('elbow'), or the pointing patterns at every limit and the hand-eye samples at the straight elbow's only ('hand_eye_elbow') (ours; docs/ARCHITECTURE.md, departure 5)"
     )
     rehearsal_nearest: int = Field(
         0, ge=0, le=1000, description="the first rehearsal sample is one of this many hand-eye samples nearest the pointing sample; 0 = any (ours)"
@@ -689,15 +689,52 @@ def _pop_backend_sections(data: dict[str, Any], source: str) -> dict[str, dict[s
     return sections
 
 
+# Defaults a later build changed, with the value earlier builds had: a run recorded by one of
+# them holds that value (its config.toml is resolved), which is no longer a default here.
+FORMER_DEFAULTS: dict[tuple[str, str], Any] = {
+    ("learner", "at_limit_applies"): "all",  # departure 11
+    ("learner", "replay_passes"): 2,  # departure 11
+}
+
+
 def config_hash(config: Config) -> str:
     """Hash of what the config sets away from the defaults: a later version that adds a key
     with a default that keeps the old behaviour leaves the hashes of old runs as they were,
     so they can still be resumed and evaluated. `[record]` is left out: what is kept of a
     session does not change the session."""
+    return _hash(_changed_from_defaults(config))
+
+
+def accepted_hashes(config: Config) -> tuple[str, ...]:
+    """The hashes a checkpoint of `config` may carry: `config_hash`, and those the builds
+    before a default changed (`FORMER_DEFAULTS`) gave the same values: a value that was then
+    the default left out, and today's default, which was then a value set, in (for the builds
+    that had the key) or out (for those before it). A run recorded by such a build resumes,
+    is evaluated and replays here."""
+    data = _changed_from_defaults(config)
+    before = json.loads(json.dumps(data))  # the same values, as those builds' defaults leave them
+    for (table, key), value in FORMER_DEFAULTS.items():
+        section = before.get(table, {})
+        if section.get(key) == value:
+            del section[key]
+            if not section:
+                before.pop(table, None)
+    with_today = json.loads(json.dumps(before))
+    for table, key in FORMER_DEFAULTS:
+        if key not in data.get(table, {}) and getattr(getattr(config, table), key) != FORMER_DEFAULTS[(table, key)]:
+            with_today.setdefault(table, {})[key] = getattr(getattr(config, table), key)
+    return tuple(dict.fromkeys(_hash(d) for d in (data, before, with_today)))
+
+
+def _changed_from_defaults(config: Config) -> dict[str, Any]:
     data = config.model_dump(mode="json", exclude_defaults=True, exclude={"record"})
     for name, options in config._backend_sections.items():
         changed = options.model_dump(mode="json", exclude_defaults=True)
         if changed:
             data[name] = changed
+    return data
+
+
+def _hash(data: dict[str, Any]) -> str:
     canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()

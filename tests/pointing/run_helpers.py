@@ -160,13 +160,16 @@ def quick_run(episodes: int = 2, *, figures: bool = False, record: str = "", lea
     faults, resumes, recordings, backends), not of what it learns: the arm of `FAST_ARM`, and
     without departure 8's four refining passes of the reaching replay (EKF steps only, over half
     of a quick run's MRAN updates), which the default-config runs of the suite and
-    tests/pointing/test_replay_growth.py exercise. `learner`, `evaluation` and `record` hold
-    more keys of those tables."""
+    tests/pointing/test_replay_growth.py exercise. A straight elbow trains to its stored value
+    (departure 11's band end is the default-config runs' and test_replay_growth's): with the
+    band end, seed 0's two episodes need no random moves and the quick run would not cross
+    stage (d). `learner`, `evaluation` and `record` hold more keys of those tables."""
     return f"""{FAST_ARM}\
 [learner]
 episodes = {episodes}
 max_stimuli_per_stage = 100
 reach_refine_passes = 0
+straight_elbow = "stored"
 {learner}[evaluation]
 {evaluation}[record]
 figures = {str(figures).lower()}

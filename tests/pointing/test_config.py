@@ -154,3 +154,26 @@ def test_every_backend_section_a_file_has_is_checked_whatever_the_backend(tmp_pa
     path.write_text('[serial]\nbaudrate = 9600\n')  # backend is sim, and [serial] is still checked
     with pytest.raises(ConfigError, match=r"serial.baudrate"):
         load(path)
+
+
+def test_a_run_recorded_before_a_default_changed_keeps_its_checkpoints_hash(tmp_path):
+    import tomli_w
+
+    from pointing.setup.config import FORMER_DEFAULTS, accepted_hashes
+
+    # What a run of the defaults recorded before departure 11: its config.toml is resolved, so
+    # it holds the former defaults, which that build's hash left out.
+    tables: dict = {}
+    for (table, key), value in FORMER_DEFAULTS.items():
+        tables.setdefault(table, {})[key] = value
+    recorded = tmp_path / "config.toml"
+    recorded.write_text(tomli_w.dumps(tables))
+    then = load(recorded)
+    assert config_hash(then) != config_hash(load(None))  # another config today
+    assert config_hash(load(None)) in accepted_hashes(then)  # the hash its checkpoints carry
+    # a value the run did set is still told apart
+    tables["learner"]["episodes"] = 5
+    other = tmp_path / "other.toml"
+    other.write_text(tomli_w.dumps(tables))
+    assert config_hash(load(None)) not in accepted_hashes(load(other))
+    assert config_hash(load(None, {"learner": {"episodes": 5}})) in accepted_hashes(load(other))

@@ -75,11 +75,11 @@ def test_an_overlay_is_laid_over_every_config_key_by_key(tmp_path):
     arm = tmp_path / "arm.toml"
     arm.write_text("[pointing]\neye_offset_m = 0.36\n[learner]\nepisodes = 12\n")
     reading = tmp_path / "reading.toml"
-    reading.write_text('[learner]\nat_limit_applies = "hand_eye_elbow"\n')
+    reading.write_text('[learner]\nat_limit_applies = "patterns"\n')
     over_arm, over_defaults = swept_configs([arm, Path("defaults")], reading)
     for swept, episodes, eye in ((over_arm, 12, 0.36), (over_defaults, 30, load(None).pointing.eye_offset_m)):
         ran = tomllib.loads(swept.resolved)  # what the runs are started with
-        assert ran["learner"]["at_limit_applies"] == "hand_eye_elbow"
+        assert ran["learner"]["at_limit_applies"] == "patterns"
         assert (ran["learner"]["episodes"], ran["pointing"]["eye_offset_m"]) == (episodes, eye)
     assert over_arm.label.startswith("arm+reading-") and over_defaults.label.startswith("defaults+reading-")
     assert (over_arm.shown, over_defaults.shown) == (f"{arm} + {reading}", f"defaults + {reading}")

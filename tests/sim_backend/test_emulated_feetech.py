@@ -58,7 +58,7 @@ def test_homing_on_feetech_emu_cancels_random_encoder_offsets():
 # stage (a) and (b) cut at 40 stimuli, two targets of each kind; in this process, so no
 # interpreter and PyBullet start on top (5 s on this machine, against 8 s for the suite's
 # quick run by subprocess).
-# Every stage, stage (d) included: with the readings before departures 6 to 10
+# Every stage, stage (d) included: with the readings before departures 6 to 11
 # (docs/old-reading.toml) the second episode's attempts need random moves on this seed; with
 # today's defaults they may not, and the protocol would then not be crossed in stage (d).
 QUICKEST = """\
@@ -68,6 +68,9 @@ max_stimuli_per_stage = 40
 reach_refine_passes = 0
 reach_replay_growth = "first_pass"
 keep_pattern = "captured"
+at_limit_applies = "all"
+replay_passes = 2
+straight_elbow = "stored"
 [learner.mran]
 e3_clock = "every"
 [vision]
