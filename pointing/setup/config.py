@@ -7,6 +7,7 @@ The core never sees this module's models; it gets the plain objects `to_*` build
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import math
@@ -712,16 +713,16 @@ def accepted_hashes(config: Config) -> tuple[str, ...]:
     that had the key) or out (for those before it). A run recorded by such a build resumes,
     is evaluated and replays here."""
     data = _changed_from_defaults(config)
-    before = json.loads(json.dumps(data))  # the same values, as those builds' defaults leave them
+    before = copy.deepcopy(data)  # the same values, as those builds' defaults leave them
     for (table, key), value in FORMER_DEFAULTS.items():
         section = before.get(table, {})
         if section.get(key) == value:
             del section[key]
             if not section:
                 before.pop(table, None)
-    with_today = json.loads(json.dumps(before))
+    with_today = copy.deepcopy(before)
     for table, key in FORMER_DEFAULTS:
-        if key not in data.get(table, {}) and getattr(getattr(config, table), key) != FORMER_DEFAULTS[(table, key)]:
+        if key not in data.get(table, {}):  # at today's default, a value set for those builds
             with_today.setdefault(table, {})[key] = getattr(getattr(config, table), key)
     return tuple(dict.fromkeys(_hash(d) for d in (data, before, with_today)))
 
