@@ -232,7 +232,7 @@ class LearnerConfig(Strict):
         "error", description="stage (a): a sample is novel (S = 0) when its error > e1 ('error', ours) or only when the MRAN grew ('grew', docs/ARCHITECTURE.md)"
     )
     replay_passes: int = Field(
-        3, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern; 2 before departure 11 (ours; docs/ARCHITECTURE.md, departure 11)"
+        2, ge=1, le=1000, description="Network Training Module: passes over the pointing memory per new pattern (ours)"
     )
     replay_until: Literal["passes", "window", "window_grow"] = Field(
         "passes", description="Network Training Module: replay the pointing memory replay_passes times ('passes', the reading before) or, after those, on until the map's output for every stored pattern lies within the demonstrator's acceptance window of its pose (J1 within pointing.angle_tolerance_deg, the other joints within pointing.step_deg) or replay_max_passes passes in all ('window'), a pattern still outside it may then grow a unit if the MRAN's tests pass ('window_grow'; both measured, not the default: docs/learning-results.md) (ours)"
@@ -694,7 +694,6 @@ def _pop_backend_sections(data: dict[str, Any], source: str) -> dict[str, dict[s
 # them holds that value (its config.toml is resolved), which is no longer a default here.
 FORMER_DEFAULTS: dict[tuple[str, str], Any] = {
     ("learner", "at_limit_applies"): "all",  # departure 11
-    ("learner", "replay_passes"): 2,  # departure 11
 }
 
 
