@@ -34,16 +34,17 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
-def _raise(signum: int, _frame: object) -> None:
-    stop = Terminated(signum)
+def _raised(stop: KeyboardInterrupt) -> None:
     interrupt_person(stop)  # raises it at once where a prompt waits; else kept for the next one
     raise stop
 
 
+def _raise(signum: int, _frame: object) -> None:
+    _raised(Terminated(signum))
+
+
 def _interrupt(_signum: int, _frame: object) -> None:
-    stop = KeyboardInterrupt()
-    interrupt_person(stop)
-    raise stop
+    _raised(KeyboardInterrupt())
 
 
 @contextmanager
