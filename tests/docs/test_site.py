@@ -67,10 +67,10 @@ def test_the_api_page_documents_every_public_name(site: Path) -> None:
 def test_the_readme_is_short_and_opens_with_the_two_commands() -> None:
     assert len(README.splitlines()) <= 150
     first_block = README.split("```")[1].strip().splitlines()
-    setup = "python3 -m venv .venv && .venv/bin/pip install -q 'pip>=25,<27' && .venv/bin/pip install -q"
+    setup = "python3 -m venv .venv && .venv/bin/pip install -q 'uv>=0.9,<1' && .venv/bin/uv pip install -q --python .venv"
     assert first_block == [
         f"{setup} -e . && .venv/bin/pointing run",
-        f"{setup} --no-compile -e '.[test]' && .venv/bin/python -m pytest",
+        f"{setup} -e '.[test]' && .venv/bin/python -m pytest",
     ]
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").strip().splitlines()
     assert ci[-1] == first_block[1], "CI runs the README's test command verbatim"
