@@ -11,6 +11,7 @@ import pexpect
 import pytest
 
 from calibration import calfile
+from tests.terminal import terminal
 
 ENV = {**os.environ, "NO_COLOR": "1", "TERM": "dumb", "COLUMNS": "200"}
 
@@ -23,9 +24,8 @@ def _as_from_a_shell() -> None:
 
 
 def _wizard(*args: str, backend: str = "sim") -> pexpect.spawn:
-    return pexpect.spawn(sys.executable, ["-m", "pointing.cli", "calibrate", "--backend", backend, *args],
-                         env=ENV, encoding="utf-8", timeout=60, dimensions=(50, 250),
-                         preexec_fn=_as_from_a_shell)
+    return terminal("calibrate", "--backend", backend, *args, env=ENV, encoding="utf-8", timeout=60,
+                    dimensions=(50, 250), preexec_fn=_as_from_a_shell)
 
 
 def _answer(child: pexpect.spawn, prompt: str, reply: str) -> None:

@@ -67,7 +67,8 @@ def test_the_api_page_documents_every_public_name(site: Path) -> None:
 def test_the_readme_is_short_and_opens_with_the_two_commands() -> None:
     assert len(README.splitlines()) <= 150
     first_block = README.split("```")[1].strip().splitlines()
-    setup = "python3 -m venv .venv && .venv/bin/pip install -q 'uv>=0.9,<1' && .venv/bin/uv pip install -q --python .venv"
+    setup = ("python3 -m venv .venv && .venv/bin/pip install -q 'uv>=0.9,<1' "
+             "&& .venv/bin/uv pip install -q --python .venv")
     assert first_block == [
         f"{setup} -e . && .venv/bin/pointing run",
         f"{setup} -e '.[test]' && .venv/bin/python -m pytest",

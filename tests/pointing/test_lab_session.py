@@ -21,6 +21,7 @@ import pytest
 
 from tests.pointing.person import Eyesight, play
 from tests.pointing.run_helpers import FAST_ARM, command, metrics, pointing, quick_run
+from tests.terminal import terminal
 
 pytestmark = pytest.mark.slow
 
@@ -75,10 +76,9 @@ def _lab(tmp_path: Path, backend: str) -> tuple[Path, Path]:
 
 
 def _person_session(config: Path, calibration: Path, backend: str, out: Path) -> tuple[int, bytes, dict]:
-    child = pexpect.spawn(sys.executable, ["-m", "pointing.cli", "run", "--config", str(config), "--backend", backend,
-                                           "--calibration", str(calibration), "--demonstrator", "person",
-                                           "--episodes", EPISODES, "--out", str(out)],
-                          timeout=BACKSTOP_S, dimensions=(50, 200))
+    child = terminal("run", "--config", str(config), "--backend", backend, "--calibration", str(calibration),
+                     "--demonstrator", "person", "--episodes", EPISODES, "--out", str(out),
+                     timeout=BACKSTOP_S, dimensions=(50, 200))
     eyes = Eyesight.of(calibration, lens_height_m=1.0, plane_height_m=0.06, object_height_m=0.015)
     session = play(child, eyes)
     child.close()
@@ -129,9 +129,8 @@ def test_the_session_keeps_its_metrics_when_the_evaluation_is_left(tmp_path):
     written whole, its evaluation recorded as stopped, and the run names the device."""
     config = tmp_path / "pointing.toml"
     config.write_text("[record]\nenabled = false\nfigures = false\n")
-    child = pexpect.spawn(sys.executable, ["-m", "pointing.cli", "run", "--config", str(config), "--demonstrator",
-                                           "person", "--episodes", "1", "--out", str(tmp_path / "run")],
-                          timeout=BACKSTOP_S, dimensions=(50, 200))
+    child = terminal("run", "--config", str(config), "--demonstrator", "person", "--episodes", "1",
+                     "--out", str(tmp_path / "run"), timeout=BACKSTOP_S, dimensions=(50, 200))
     while True:
         found = child.expect([r"pointing at the object\? Type p", r"evaluation, reach target 1 of 10",
                               r"then press Enter", pexpect.EOF])
@@ -178,8 +177,7 @@ def test_evaluate_by_camera_a_finished_sim_run_agrees_with_the_truth(tmp_path):
 
 
 def _sim_person(*args: str) -> pexpect.spawn:
-    return pexpect.spawn(sys.executable, ["-m", "pointing.cli", "run", *args], timeout=BACKSTOP_S,
-                         dimensions=(50, 200))
+    return terminal("run", *args, timeout=BACKSTOP_S, dimensions=(50, 200))
 
 
 def test_ctrl_c_at_a_prompt_stops_the_session_at_once_and_it_resumes_to_the_same_end(tmp_path):

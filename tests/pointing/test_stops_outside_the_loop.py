@@ -11,12 +11,13 @@ import pexpect
 import pytest
 
 from tests.pointing.run_helpers import command, metrics, pointing, quick_config, quick_run
+from tests.terminal import terminal
 
 BACKSTOP_S = 600  # a prompt that never comes fails the test instead of hanging it
 
 
 def _spawn(*args: str) -> pexpect.spawn:
-    return pexpect.spawn(sys.executable, ["-m", "pointing.cli", *args], timeout=BACKSTOP_S, dimensions=(50, 200))
+    return terminal(*args, timeout=BACKSTOP_S, dimensions=(50, 200))
 
 
 def _ended(child: pexpect.spawn) -> str:
