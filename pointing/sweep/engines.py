@@ -10,11 +10,8 @@ from __future__ import annotations
 
 import os
 import selectors
-import signal
-import threading
 from collections import deque
 from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol
@@ -109,11 +106,13 @@ class Local:
 
 
 class Dask:
-    """`distributed`: a LocalCluster of `jobs` single-threaded worker processes, or the
-    scheduler at `scheduler` (a lab's cluster, e.g. started by dask-jobqueue). Each run is
-    made in the main thread of a warm process that the worker's thread keeps
-    (`task.run_isolated`, `task.Worker`), since Dask runs tasks on threads and the runner's
-    signal handlers need a main thread. A stop reaches the runs
+    """`distributed`: a LocalCluster of `jobs` single-threaded workers, or the scheduler at
+    `scheduler` (a lab's cluster, e.g. started by dask-jobqueue). Each run is made in the
+    main thread of a warm process that the worker's thread keeps (`task.run_isolated`,
+    `task.Worker`), since Dask runs tasks on threads and the runner's signal handlers need a
+    main thread. The LocalCluster's workers are threads of the sweep's process: they only
+    hand a run to its process and wait, so worker processes of their own (each importing
+    Dask and our code again, beside a nanny) would be start-up and nothing else. A stop reaches the runs
     through the run folders, which a cluster's workers share with the sweep: a process on
     another machine cannot be sent a signal."""
 
@@ -133,9 +132,8 @@ class Dask:
         d = self._distributed
         if self.scheduler is None:
             # No dashboard: its port would clash with any other Dask user of the machine.
-            with _workers_ignore_ctrl_c():
-                self._cluster = d.LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=True,
-                                               dashboard_address=None)
+            self._cluster = d.LocalCluster(n_workers=self.jobs, threads_per_worker=1, processes=False,
+                                           dashboard_address=None)
             self._client = d.Client(self._cluster)
         else:
             try:
@@ -177,8 +175,8 @@ class Dask:
                 done, pending = self._distributed.wait(pending, timeout=one.POLL_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 if told and not self._client.nthreads():
-                    # A Ctrl-C at the terminal reaches a LocalCluster's worker processes too,
-                    # and they end: no task will run, and their runs were told by their end.
+                    # A cluster's workers that a Ctrl-C at their own terminal ended: no task
+                    # will run, and their runs were told by their end.
                     break
                 continue  # to look at the stop again: a signal only notes itself
             for future in done:
@@ -192,23 +190,6 @@ class Dask:
             judged = one.lost(owner[future.key], "its worker ended")
             if judged["status"] != "failed":
                 yield judged
-
-
-@contextmanager
-def _workers_ignore_ctrl_c() -> Iterator[None]:
-    """SIGINT ignored while the LocalCluster spawns its workers, which keep that through exec:
-    a Ctrl-C at the terminal reaches the whole process group, and workers ended by it would
-    print their tracebacks on the sweep's terminal and take their runs' records with them.
-    The sweep tells the runs itself (each run takes Ctrl-C back, `task._main`). A Ctrl-C in
-    these few seconds is lost; the next one stops the sweep."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _key(task: Task) -> str:
