@@ -71,12 +71,13 @@ def read(path: Path, top: int) -> None:
         stack, _, count = line.rpartition(" ")
         frames = stack.split(";")
         names = [_function(f) for f in frames]
-        if not any(n.startswith(ENTRY + " ") for n in names):
+        entry = next((i for i, n in enumerate(names) if n.startswith(ENTRY + " ")), None)
+        if entry is None:
             continue  # another thread's (the recording's frames, the watchdog) or start-up
         samples = int(count)
         total += samples
         own[f"{names[-1]} line {frames[-1].rsplit(':', 1)[-1].rstrip(')')}"] += samples
-        for name in set(names[names.index(next(n for n in names if n.startswith(ENTRY + " "))) + 1:]):
+        for name in set(names[entry + 1:]):
             on_stack[name] += samples
     console = Console()
     console.print(f"{path}: {total} samples of the main thread's work")

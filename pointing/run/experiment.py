@@ -401,8 +401,8 @@ class Experiment:
         "patterns"` only those are censored at the limits, with "elbow" every sample at the
         straight elbow's limit only (J2's upper), with "hand_eye_elbow" the patterns at every
         limit and the hand-eye samples at the straight elbow's only. With `straight_elbow =
-        "band_end"` an accepted pose's straight elbow trains to the band's far end, past the
-        limit, where the safety layer clips it (departure 5; measured, not the default)."""
+        "band_end"` (the default) an accepted pose's straight elbow trains to the band's far end,
+        past the limit, where the safety layer clips it (departure 11)."""
         if remember:
             self.state.reach_memory.append(ReachSample.of(inputs_px, joints))
         applies = self.params.at_limit_applies

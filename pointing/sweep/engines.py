@@ -112,9 +112,9 @@ class Dask:
     `task.Worker`), since Dask runs tasks on threads and the runner's signal handlers need a
     main thread. The LocalCluster's workers are threads of the sweep's process: they only
     hand a run to its process and wait, so worker processes of their own (each importing
-    Dask and our code again, beside a nanny) would be start-up and nothing else. A stop reaches the runs
-    through the run folders, which a cluster's workers share with the sweep: a process on
-    another machine cannot be sent a signal."""
+    Dask and our code again, beside a nanny) would be start-up and nothing else. A stop
+    reaches the runs through the run folders, which a cluster's workers share with the
+    sweep: a process on another machine cannot be sent a signal."""
 
     def __init__(self, jobs: int | None, scheduler: str | None) -> None:
         try:
